@@ -1,0 +1,1 @@
+"""Jump analytics: feet, landings, jumps and session figures from the estimator's contact stream."""

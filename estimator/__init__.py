@@ -1,0 +1,1 @@
+"""The I3D-FCE estimator: pure image and signal code, from a fisheye frame to 3-D foot contacts."""

@@ -1,0 +1,44 @@
+"""The estimator's output types, shared by every consumer (analytics, server, CLI).
+
+Units and axes (see README): millimetres, origin at the mat centre at rest, X with the image
+column, Y with the image row, Z the mat deflection at the contact (>= 0, toward the camera).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True, slots=True)
+class Ellipse:
+    """An ellipse in image pixels. ``major`` and ``minor`` are full axis lengths (not semi-axes);
+    ``angle_deg`` is the direction of the major axis, counter-clockwise from the +column axis
+    as seen in the image (rows down), in [0, 180)."""
+
+    cx: float
+    cy: float
+    major: float
+    minor: float
+    angle_deg: float
+
+
+@dataclass(frozen=True, slots=True)
+class Contact:
+    """One foot (or jig) pressing on the mat in one frame."""
+
+    x_mm: float
+    y_mm: float
+    z_mm: float
+    area_px: float
+    confidence: float
+    ellipse: Ellipse
+
+
+@dataclass(frozen=True, slots=True)
+class FrameEstimate:
+    """Everything the estimator says about one frame: the contacts, largest first (an empty tuple
+    when no foot touches the mat), and how long each stage took, in nanoseconds."""
+
+    contacts: tuple[Contact, ...]
+    stage_ns: Mapping[str, int] = field(default_factory=dict)

@@ -1,0 +1,3 @@
+from trampoline.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""One module per `trampoline` sub-command; each exposes ``register(subparsers)``."""
