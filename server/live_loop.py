@@ -1,0 +1,371 @@
+"""The live loop: a capture thread and a processing thread around the pure estimator and analytics.
+
+capture thread:  source.read() -> validate -> LatestFrameSlot (a live source overwrites a frame
+                 not yet taken: it is dropped and counted; a file replayed as fast as possible waits)
+process thread:  slot -> Estimator.process -> JumpAnalyzer.update -> landings committed to the
+                 store -> messages handed to the event loop (``deliver``, which uses
+                 loop.call_soon_threadsafe). Nothing here ever runs on the event loop.
+
+A failing source is reopened with exponential backoff inside the capture thread; its state is
+reported in ``status()``, and the server goes on serving meanwhile.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any, Protocol
+
+from server.messages import contacts_message, landing_message, session_message
+from server.metrics import RateMeter, RollingStats, StageTimings
+from server.sources import Frame, Source, SourceUnavailable, frame_problem
+from server.storage import SessionRecord, SessionStore
+
+log = logging.getLogger("trampoline.server")
+
+
+class FrameEstimator(Protocol):
+    def process(self, frame_bgr: Any) -> Any: ...
+
+    def with_contact_size(self, mm: float) -> FrameEstimator: ...
+
+
+Deliver = Callable[[list[dict[str, Any]], int, int], None]  # (messages, capture_ns, handoff_ns)
+
+
+class LatestFrameSlot:
+    """Holds at most one frame between the capture and processing threads."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._frame: Frame | None = None
+        self._closed = False
+        self.dropped = 0
+
+    def put(self, frame: Frame, *, wait: bool) -> None:
+        """Offer a frame. ``wait``: block until the previous one is taken instead of dropping it."""
+        with self._cond:
+            while wait and self._frame is not None and not self._closed:
+                self._cond.wait(0.1)
+            if self._frame is not None:
+                self.dropped += 1
+            self._frame = frame
+            self._cond.notify_all()
+
+    def take(self, timeout: float) -> Frame | None:
+        with self._cond:
+            if self._frame is None and not self._closed:
+                self._cond.wait(timeout)
+            frame, self._frame = self._frame, None
+            self._cond.notify_all()
+            return frame
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+
+class SourceRunner:
+    """Runs a source in its own thread: opens, reads, validates, retries with backoff."""
+
+    def __init__(
+        self,
+        source: Source,
+        slot: LatestFrameSlot,
+        timings: StageTimings,
+        *,
+        retry_initial_s: float = 0.5,
+        retry_max_s: float = 10.0,
+    ) -> None:
+        self.source = source
+        self.slot = slot
+        self.timings = timings
+        self.retry_initial_s = retry_initial_s
+        self.retry_max_s = retry_max_s
+        self.state = "starting"
+        self.error: str | None = None
+        self.retries = 0
+        self.frames = 0
+        self.bad_frames = 0
+        self.last_bad_frame: str | None = None
+        self.frames_since_open = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="trampoline-capture", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self.slot.close()
+        self._thread.join(timeout)
+
+    def status(self) -> dict[str, Any]:
+        return {
+            "kind": self.source.kind,
+            "state": self.state,
+            "error": self.error,
+            "retries": self.retries,
+            "frames": self.frames,
+            "bad_frames": self.bad_frames,
+            "last_bad_frame": self.last_bad_frame,
+            "fps": self.source.fps,
+        }
+
+    def _run(self) -> None:
+        failures = 0  # consecutive, for the backoff; reset by a delivered frame
+        while not self._stop.is_set():
+            self.state = "starting" if self.retries == 0 else "reconnecting"
+            self.frames_since_open = 0
+            try:
+                self.source.open()
+                self.state = "running"
+                ended = self._read_until_stopped()
+                if ended:
+                    self.state = "ended"
+                    self.error = None
+                    return
+            except SourceUnavailable as exc:
+                self.state, self.error = "unavailable", str(exc)
+                log.error("source unavailable: %s", exc)
+                return
+            except Exception as exc:  # any failure of a source is retried, never fatal
+                self.error = f"{type(exc).__name__}: {exc}"
+                self.retries += 1
+                if self.frames_since_open > 0:
+                    failures = 0
+                delay = min(self.retry_max_s, self.retry_initial_s * 2**failures)
+                failures += 1
+                self.state = "retrying"
+                log.warning("source failed (%s); retrying in %.1f s", self.error, delay)
+                self._stop.wait(delay)
+            finally:
+                try:
+                    self.source.close()
+                except Exception:  # closing a broken device may fail too; nothing to do
+                    pass
+        if self.state not in ("ended", "unavailable"):
+            self.state = "stopped"
+
+    def _read_until_stopped(self) -> bool:
+        """Read frames into the slot; True when the source ended by itself."""
+        while not self._stop.is_set():
+            t0 = time.monotonic_ns()
+            frame = self.source.read()
+            if frame is None:
+                return True
+            self.timings.add_ns("capture", time.monotonic_ns() - t0)
+            problem = frame_problem(frame.image)
+            if problem is not None:
+                self.bad_frames += 1
+                self.last_bad_frame = f"frame {frame.index}: {problem}"
+                continue
+            self.frames += 1
+            self.frames_since_open += 1
+            if self.error is not None and self.frames_since_open == 1:
+                self.error = None
+            self.slot.put(frame, wait=not self.source.live)
+        return False
+
+
+@dataclass(frozen=True, slots=True)
+class SessionRequest:
+    """What the processing thread should do from the next frame on (set from the event loop)."""
+
+    record: SessionRecord | None
+
+
+class FrameProcessor:
+    """The processing thread: estimator, analytics, durable landings, messages out."""
+
+    def __init__(
+        self,
+        slot: LatestFrameSlot,
+        timings: StageTimings,
+        store: SessionStore,
+        deliver: Deliver,
+        *,
+        estimator: FrameEstimator | None,
+        estimator_error: str | None,
+        analyzer_factory: Callable[[], Any] | None,
+        tracker_factory: Callable[[SessionRecord], Any] | None,
+        fps: float,
+        default_foot_size_mm: float,
+        figures_interval_s: float = 1.0,
+    ) -> None:
+        self.slot = slot
+        self.timings = timings
+        self.store = store
+        self.deliver = deliver
+        self.base_estimator = estimator
+        self.estimator_error = estimator_error
+        self.analyzer_factory = analyzer_factory
+        self.tracker_factory = tracker_factory
+        self.fps = fps
+        self.default_foot_size_mm = default_foot_size_mm
+        self.figures_interval_s = figures_interval_s
+        self.rate = RateMeter()
+        self.processed = 0
+        self.failed_frames = 0
+        self.last_failure: str | None = None
+        self.unstored_landings = 0
+        self.storage_error: str | None = None
+        self._request = SessionRequest(None)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="trampoline-process", daemon=True)
+        # Owned by the processing thread only:
+        self._active: SessionRequest | None = None
+        self._estimator: FrameEstimator | None = None
+        self._analyzer: Any = None
+        self._tracker: Any = None
+        self._t0_s: float | None = None
+        self._index = 0
+        self._last_figures_t: float = float("-inf")
+
+    def set_session(self, record: SessionRecord | None) -> None:
+        """Start (record) or end (None) the live session from the next frame on."""
+        self._request = SessionRequest(record)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self.slot.close()
+        self._thread.join(timeout)
+
+    def status(self, now_ns: int) -> dict[str, Any]:
+        return {
+            "fps": self.rate.rate(now_ns),
+            "processed_frames": self.processed,
+            "failed_frames": self.failed_frames,
+            "last_failure": self.last_failure,
+            "estimator": {"ready": self.base_estimator is not None, "error": self.estimator_error},
+            "storage": {"error": self.storage_error, "unstored_landings": self.unstored_landings},
+        }
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            frame = self.slot.take(timeout=0.2)
+            if frame is None:
+                continue
+            try:
+                self._process(frame)
+            except Exception as exc:  # one bad frame must never end the loop
+                self.failed_frames += 1
+                self.last_failure = f"frame {frame.index}: {type(exc).__name__}: {exc}"
+                log.exception("frame %d failed", frame.index)
+
+    def _begin(self, request: SessionRequest, t_s: float) -> None:
+        self._active = request
+        record = request.record
+        self._t0_s = t_s
+        self._index = record.landing_count if record is not None else 0
+        self._last_figures_t = float("-inf")
+        self._analyzer = self.analyzer_factory() if self.analyzer_factory else None
+        self._tracker = (
+            self.tracker_factory(record) if record is not None and self.tracker_factory else None
+        )
+        foot = record.foot_size_mm if record is not None else self.default_foot_size_mm
+        self._estimator = None
+        if self.base_estimator is not None:
+            self._estimator = self.base_estimator.with_contact_size(foot)
+
+    def _process(self, frame: Frame) -> None:
+        start = time.monotonic_ns()
+        self.timings.add_ns("queue", start - frame.capture_ns)
+        request = self._request
+        if request is not self._active:
+            self._begin(request, frame.t_s)
+        assert self._t0_s is not None
+        t_s = frame.t_s - self._t0_s
+        contacts: tuple[Any, ...] = ()
+        if self._estimator is not None:
+            estimate = self._estimator.process(frame.image)
+            after_estimate = time.monotonic_ns()
+            self.timings.add_ns("estimate", after_estimate - start)
+            for stage, ns in estimate.stage_ns.items():
+                self.timings.add_ns(f"estimate.{stage}", ns)
+            contacts = estimate.contacts
+        else:
+            after_estimate = time.monotonic_ns()
+        feet: tuple[Any, ...] = ()
+        landings: tuple[Any, ...] = ()
+        if self._analyzer is not None:
+            update = self._analyzer.update(frame.index, t_s, contacts)
+            feet, landings = update.feet, update.landings
+        after_analytics = time.monotonic_ns()
+        self.timings.add_ns("analytics", after_analytics - after_estimate)
+
+        messages = [contacts_message(frame.index, t_s, feet, frame.capture_ns)]
+        record = self._active.record if self._active else None
+        new_landing = False
+        for landing in landings:
+            messages.extend(self._landing(record, landing))
+            new_landing = True
+        if landings:
+            self.timings.add_ns("store", time.monotonic_ns() - after_analytics)
+        if record is not None and self._tracker is not None and (
+            new_landing or t_s - self._last_figures_t >= self.figures_interval_s
+        ):
+            self._last_figures_t = t_s
+            live = replace(record, landing_count=self._index).to_dict()
+            messages.append(session_message(live, self._tracker.figures(t_s).to_dict()))
+        self.processed += 1
+        self.rate.tick(time.monotonic_ns())
+        self.deliver(messages, frame.capture_ns, time.monotonic_ns())
+
+    def _landing(self, record: SessionRecord | None, landing: Any) -> list[dict[str, Any]]:
+        if record is None:
+            return [landing_message(landing.to_dict(), session_id=None, index=None)]
+        message = landing_message(landing.to_dict(), session_id=record.id, index=self._index + 1)
+        try:
+            self.store.add_landing(record.id, message)
+        except Exception as exc:  # disk full, read-only folder: never publish what is not stored
+            self.unstored_landings += 1
+            self.storage_error = f"{type(exc).__name__}: {exc}"
+            log.error("landing not stored: %s", self.storage_error)
+            return []
+        self._index += 1
+        if self._tracker is not None:
+            self._tracker.add(landing)
+        return [message]
+
+
+class LiveLoop:
+    """The capture and processing threads, started and stopped together."""
+
+    def __init__(self, runner: SourceRunner, processor: FrameProcessor, timings: StageTimings) -> None:
+        self.runner = runner
+        self.processor = processor
+        self.timings = timings
+        self.latency = RollingStats()
+
+    def start(self) -> None:
+        self.processor.start()
+        self.runner.start()
+
+    def stop(self) -> None:
+        self.runner.stop()
+        self.processor.stop()
+
+    def status(self) -> dict[str, Any]:
+        now = time.monotonic_ns()
+        proc = self.processor.status(now)
+        return {
+            "source": self.runner.status(),
+            "fps": proc["fps"],
+            "processed_frames": proc["processed_frames"],
+            "dropped_frames": self.runner.slot.dropped,
+            "failed_frames": proc["failed_frames"],
+            "last_failure": proc["last_failure"],
+            "estimator": proc["estimator"],
+            "storage": proc["storage"],
+            "stage_ms": self.timings.summary(),
+            "latency_ms": self.latency.summary(),
+        }
+

@@ -1,0 +1,188 @@
+"""One typed settings tree for the server, loaded once from config/trampoline.toml plus CLI flags.
+
+Every section is a strict, frozen pydantic model: an unknown key or a value of the wrong type in
+the file is refused with a message naming it (``SettingsError``), never silently ignored. Each
+section belongs to one part of the product; its owner adds fields to its model here.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_CONFIG_FILE = REPO_ROOT / "config" / "trampoline.toml"
+
+
+class SettingsError(ValueError):
+    """A configuration file or override that cannot be used; the message names the key and the problem."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
+
+
+class DeviceSettings(_Section):
+    id: str = Field(default="sim-1", pattern=r"^[A-Za-z0-9_.-]{1,64}$")
+
+
+class ServerSettings(_Section):
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    data_dir: str = "data"
+    # Extra origins allowed by CORS besides the one the server is reached on (e.g. a game's page).
+    cors_origins: tuple[str, ...] = ()
+    # Per-client queue of the WebSocket hub, in messages, and how long a client may keep it full.
+    client_queue: int = Field(default=256, ge=8, le=100_000)
+    client_stall_s: float = Field(default=5.0, gt=0.0, le=600.0)
+    status_interval_s: float = Field(default=1.0, gt=0.0, le=60.0)
+    max_message_bytes: int = Field(default=4096, ge=256, le=1_048_576)
+
+    @property
+    def is_loopback(self) -> bool:
+        """True when the server is reachable from this machine only (no token needed)."""
+        if self.host == "localhost":
+            return True
+        try:
+            return ipaddress.ip_address(self.host).is_loopback
+        except ValueError:
+            return False
+
+
+class SourceSettings(_Section):
+    # "sim", a video file path, "/dev/videoN" (or a bare camera index), or "picamera".
+    kind: str = "sim"
+    fps: float = Field(default=90.0, gt=0.0, le=1000.0)
+    # Video files: replay at the file's own frame rate (true) or as fast as the estimator goes (false).
+    realtime: bool = True
+    loop: bool = False  # video files: start again at the end instead of stopping
+    seed: int = 0  # simulator
+    retry_initial_s: float = Field(default=0.5, gt=0.0, le=60.0)
+    retry_max_s: float = Field(default=10.0, gt=0.0, le=600.0)
+
+
+class EstimatorSettings(_Section):
+    method: Literal["default", "paper"] = "default"
+    camera_file: str = "config/sim/camera.json"
+    correction_file: str = "config/sim/correction.json"
+
+
+class AnalyticsSettings(BaseModel):
+    # Owned by the analytics part: keyword options of analytics.JumpAnalyzer, checked by it.
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+
+class SessionSettings(_Section):
+    default_foot_size_mm: float = Field(default=260.0, gt=50.0, le=450.0)
+    default_weight_kg: float = Field(default=70.0, gt=10.0, le=400.0)
+    figures_interval_s: float = Field(default=1.0, gt=0.0, le=60.0)
+
+
+class ZenohSettings(_Section):
+    enabled: bool = True
+    mode: Literal["peer", "client"] = "peer"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    key_prefix: str = "trampoline"
+    # Find peers on the LAN by multicast (Zenoh's default); tests and routed gyms turn it off.
+    multicast_scouting: bool = True
+    # Zenoh's default; off, only the `connect` endpoints are used (tests, locked-down networks).
+    multicast_scouting: bool = True
+
+
+class Settings(_Section):
+    """The whole tree. Paths inside are as written; resolve them with ``resolve_path``."""
+
+    device: DeviceSettings = DeviceSettings()
+    server: ServerSettings = ServerSettings()
+    source: SourceSettings = SourceSettings()
+    estimator: EstimatorSettings = EstimatorSettings()
+    analytics: AnalyticsSettings = AnalyticsSettings()
+    session: SessionSettings = SessionSettings()
+    zenoh: ZenohSettings = ZenohSettings()
+    # The folder relative paths in the file are taken from (the repository for the default file).
+    base_dir: str = str(REPO_ROOT)
+
+    @field_validator("base_dir")
+    @classmethod
+    def _absolute(cls, value: str) -> str:
+        return str(Path(value).resolve())
+
+    def resolve_path(self, path: str) -> Path:
+        """``path`` as an absolute path, relative ones taken from ``base_dir``."""
+        p = Path(path).expanduser()
+        return p if p.is_absolute() else Path(self.base_dir) / p
+
+    @property
+    def data_dir(self) -> Path:
+        return self.resolve_path(self.server.data_dir)
+
+
+def _merge(base: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _merge(dict(out[key]), value)
+        else:
+            out[key] = value
+    return out
+
+
+def _lists_to_tuples(tree: Any) -> Any:
+    # TOML arrays arrive as lists; the strict frozen models hold tuples.
+    if isinstance(tree, dict):
+        return {k: _lists_to_tuples(v) for k, v in tree.items()}
+    if isinstance(tree, list):
+        return tuple(_lists_to_tuples(v) for v in tree)
+    return tree
+
+
+def settings_from_mapping(tree: Mapping[str, Any], *, base_dir: str | Path) -> Settings:
+    """Validate a parsed configuration tree. Raises SettingsError naming each bad key."""
+    data = _lists_to_tuples(dict(tree))
+    data["base_dir"] = str(base_dir)
+    try:
+        return Settings.model_validate(data)
+    except ValidationError as exc:
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in err['loc']) or '(top)'}: {err['msg']}" for err in exc.errors()
+        )
+        raise SettingsError(problems) from None
+
+
+def parse_toml(text: str, *, name: str = "configuration") -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(f"{name}: not valid TOML: {exc}") from None
+
+
+def load_settings(
+    config_file: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+) -> Settings:
+    """Settings from a TOML file (default: the repository's config/trampoline.toml) and overrides.
+
+    Parameters
+    ----------
+    config_file
+        A file shaped like config/trampoline.toml; keys left out keep their defaults. Relative
+        paths inside it are taken from the file's folder, or the repository for the default file.
+    overrides
+        Nested mapping of section -> key -> value (from CLI flags), applied over the file.
+    """
+    path = Path(config_file) if config_file is not None else DEFAULT_CONFIG_FILE
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SettingsError(f"{path}: cannot read configuration: {exc.strerror or exc}") from None
+    tree = parse_toml(text, name=str(path))
+    base_dir = REPO_ROOT if path.resolve() == DEFAULT_CONFIG_FILE.resolve() else path.resolve().parent
+    try:
+        return settings_from_mapping(_merge(tree, overrides or {}), base_dir=base_dir)
+    except SettingsError as exc:
+        raise SettingsError(f"{path}: {exc}") from None

@@ -1,0 +1,314 @@
+"""Frame sources behind one interface: the simulator, a video file, a V4L2/USB camera, picamera2.
+
+A source opens, reads frames and closes; it knows nothing of retries or threads. ``open_source``
+picks one from the ``source.kind`` setting. A live source (camera, simulator) is paced by its own
+clock; a video file is paced at its frame rate or, with ``realtime = false``, not at all (the
+consumer's speed sets the pace and nothing is dropped).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from server.settings import SourceSettings
+
+FRAME_SHAPE = (480, 640, 3)
+
+
+class SourceError(Exception):
+    """The source cannot deliver frames now (missing device, unplugged camera...): retried."""
+
+
+class SourceUnavailable(SourceError):
+    """The source can never work here (e.g. picamera2 not installed): not retried."""
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """One captured frame.
+
+    ``image`` is (480, 640, 3) uint8 BGR once validated; ``t_s`` is the source's own time (the
+    simulator's clock, a video's frame index / fps, a camera's time since it opened);
+    ``capture_ns`` is ``time.monotonic_ns()`` when the frame was captured, for latency.
+    """
+
+    index: int
+    t_s: float
+    capture_ns: int
+    image: np.ndarray
+    truth: Any = None
+
+
+def frame_problem(image: object) -> str | None:
+    """Why ``image`` is not a usable frame, or None when it is (480x640 BGR uint8)."""
+    if not isinstance(image, np.ndarray):
+        return f"frame is {type(image).__name__}, not a numpy array"
+    if image.dtype != np.uint8:
+        return f"frame dtype is {image.dtype}, expected uint8"
+    if image.shape != FRAME_SHAPE:
+        return f"frame shape is {image.shape}, expected {FRAME_SHAPE}"
+    return None
+
+
+class Source(Protocol):
+    kind: str
+    fps: float
+    live: bool  # True: frames come at the source's pace and stale ones may be dropped
+
+    def open(self) -> None: ...
+
+    def read(self) -> Frame | None:
+        """The next frame; None at the end of a finite source. Raises SourceError on failure."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class _Pacer:
+    """Sleeps so that successive frames are 1/fps apart on the monotonic clock."""
+
+    def __init__(self, fps: float) -> None:
+        self.period_ns = int(1e9 / fps)
+        self.next_ns: int | None = None
+
+    def wait(self) -> None:
+        now = time.monotonic_ns()
+        if self.next_ns is None or now - self.next_ns > 10 * self.period_ns:
+            self.next_ns = now  # first frame, or far behind: do not burst to catch up
+        elif self.next_ns > now:
+            time.sleep((self.next_ns - now) / 1e9)
+        self.next_ns += self.period_ns
+
+
+class SimulatorSource:
+    """The built-in simulated trampoline and jumper (simulator.live.SimulatedTrampoline)."""
+
+    kind = "sim"
+    live = True
+
+    def __init__(self, fps: float = 90.0, seed: int = 0, realtime: bool = True) -> None:
+        self.fps = fps
+        self.seed = seed
+        self.realtime = realtime
+        self.live = realtime
+        self._sim: Any = None
+        self._pacer = _Pacer(fps)
+
+    def open(self) -> None:
+        from simulator.live import SimulatedTrampoline
+
+        self._sim = SimulatedTrampoline(seed=self.seed, fps=self.fps)
+        self._pacer = _Pacer(self.fps)
+
+    def read(self) -> Frame | None:
+        if self.realtime:
+            self._pacer.wait()
+        sim_frame = self._sim.next_frame()
+        return Frame(
+            index=int(sim_frame.index),
+            t_s=float(sim_frame.t_s),
+            capture_ns=time.monotonic_ns(),
+            image=sim_frame.image,
+            truth=sim_frame.truth,
+        )
+
+    def close(self) -> None:
+        self._sim = None
+
+
+class _OpenCVSource:
+    """Shared by video files and V4L2 cameras: cv2.VideoCapture, reading BGR frames."""
+
+    live = True
+
+    def __init__(self, target: str | int, fps: float) -> None:
+        self.target = target
+        self.fps = fps
+        self._cap: Any = None
+        self._index = 0
+        self._t0_ns = 0
+
+    def _capture(self) -> Any:
+        import cv2
+
+        return cv2.VideoCapture(self.target)
+
+    def open(self) -> None:
+        self._cap = self._capture()
+        if not self._cap.isOpened():
+            self._cap.release()
+            self._cap = None
+            raise SourceError(f"{self.target}: cannot open")
+        self._index = 0
+        self._t0_ns = time.monotonic_ns()
+
+    def _grab(self) -> np.ndarray | None:
+        if self._cap is None:
+            raise SourceError(f"{self.target}: not open")
+        ok, image = self._cap.read()
+        return image if ok else None
+
+    def close(self) -> None:
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None
+
+
+class VideoFileSource(_OpenCVSource):
+    """A video file replayed at its own frame rate (``realtime``) or as fast as it is consumed."""
+
+    kind = "file"
+
+    def __init__(self, path: str | Path, *, realtime: bool = True, loop: bool = False) -> None:
+        super().__init__(str(path), fps=0.0)
+        self.realtime = realtime
+        self.live = realtime
+        self.loop = loop
+        self._pacer: _Pacer | None = None
+
+    def open(self) -> None:
+        if not Path(self.target).is_file():
+            raise SourceError(f"{self.target}: no such video file")
+        super().open()
+        import cv2
+
+        file_fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        self.fps = file_fps if 0.0 < file_fps <= 1000.0 else 30.0
+        self._pacer = _Pacer(self.fps)
+
+    def read(self) -> Frame | None:
+        if self.realtime and self._pacer is not None:
+            self._pacer.wait()
+        image = self._grab()
+        if image is None and self.loop and self._index > 0:
+            import cv2
+
+            # Frame indices and times keep growing across loops, as a live source's would.
+            self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+            image = self._grab()
+        if image is None:
+            return None
+        frame_no = self._index
+        self._index += 1
+        return Frame(frame_no, frame_no / self.fps, time.monotonic_ns(), image)
+
+
+class CameraSource(_OpenCVSource):
+    """A V4L2 / USB camera through OpenCV (``/dev/videoN`` or its index N)."""
+
+    kind = "v4l2"
+
+    def __init__(self, device: str, fps: float = 90.0) -> None:
+        match = re.fullmatch(r"(?:/dev/video)?(\d+)", device)
+        super().__init__(int(match.group(1)) if match else device, fps=fps)
+        self.device = device
+
+    def _capture(self) -> Any:
+        import cv2
+
+        cap = cv2.VideoCapture(self.target, cv2.CAP_V4L2)
+        if cap.isOpened():
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, FRAME_SHAPE[1])
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, FRAME_SHAPE[0])
+            cap.set(cv2.CAP_PROP_FPS, self.fps)
+            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)  # latest frame, not a backlog
+        return cap
+
+    def open(self) -> None:
+        if isinstance(self.target, int) and not Path(f"/dev/video{self.target}").exists():
+            raise SourceError(f"{self.device}: no such camera device")
+        super().open()
+
+    def read(self) -> Frame | None:
+        image = self._grab()
+        if image is None:  # a camera does not end: it failed or was unplugged
+            raise SourceError(f"{self.device}: camera stopped delivering frames")
+        now = time.monotonic_ns()
+        frame_no = self._index
+        self._index += 1
+        return Frame(frame_no, (now - self._t0_ns) / 1e9, now, image)
+
+
+class PiCameraSource:
+    """The Raspberry Pi camera through picamera2 (only imported when chosen)."""
+
+    kind = "picamera"
+    live = True
+
+    def __init__(self, fps: float = 90.0) -> None:
+        self.fps = fps
+        self._cam: Any = None
+        self._index = 0
+        self._t0_ns = 0
+
+    def open(self) -> None:
+        try:
+            from picamera2 import Picamera2  # type: ignore[import-not-found]
+        except ImportError as exc:
+            raise SourceUnavailable(
+                "picamera: picamera2 is not installed (on a Raspberry Pi: `sudo apt install "
+                "python3-picamera2` and a venv made with --system-site-packages); "
+                f"import failed: {exc}"
+            ) from None
+        try:
+            cam = Picamera2()
+            config = cam.create_video_configuration(
+                main={"size": (FRAME_SHAPE[1], FRAME_SHAPE[0]), "format": "BGR888"},
+                controls={"FrameRate": self.fps},
+                buffer_count=2,
+            )
+            cam.configure(config)
+            cam.start()
+        except Exception as exc:  # picamera2 raises many types; all mean "no camera now"
+            raise SourceError(f"picamera: cannot start the camera: {exc}") from None
+        self._cam = cam
+        self._index = 0
+        self._t0_ns = time.monotonic_ns()
+
+    def read(self) -> Frame | None:
+        try:
+            image = self._cam.capture_array("main")
+        except Exception as exc:
+            raise SourceError(f"picamera: capture failed: {exc}") from None
+        now = time.monotonic_ns()
+        frame_no = self._index
+        self._index += 1
+        # "BGR888" in libcamera's naming is stored B,G,R... per pixel as OpenCV expects.
+        return Frame(frame_no, (now - self._t0_ns) / 1e9, now, np.ascontiguousarray(image[..., :3]))
+
+    def close(self) -> None:
+        if self._cam is not None:
+            try:
+                self._cam.stop()
+                self._cam.close()
+            finally:
+                self._cam = None
+
+
+def describe_kind(kind: str) -> str:
+    """Which adapter ``kind`` selects: "sim", "picamera", "v4l2" or "file"."""
+    if kind == "sim":
+        return "sim"
+    if kind == "picamera":
+        return "picamera"
+    if re.fullmatch(r"(?:/dev/video)?\d+", kind):
+        return "v4l2"
+    return "file"
+
+
+def open_source(settings: SourceSettings) -> Source:
+    """The source the settings name (not opened yet)."""
+    adapter = describe_kind(settings.kind)
+    if adapter == "sim":
+        return SimulatorSource(fps=settings.fps, seed=settings.seed)
+    if adapter == "picamera":
+        return PiCameraSource(fps=settings.fps)
+    if adapter == "v4l2":
+        return CameraSource(settings.kind, fps=settings.fps)
+    return VideoFileSource(settings.kind, realtime=settings.realtime, loop=settings.loop)

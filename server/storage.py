@@ -1,0 +1,189 @@
+"""Sessions and their landings in one SQLite file (WAL, synchronous=FULL).
+
+Each landing is committed on its own before anyone is told about it, so a landing that a client
+saw on the stream survives a kill -9 the next instant. The store is shared by the event loop and
+the estimator thread; one lock serialises its single connection.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+SCHEMA_VERSION = 1
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (
+    id            INTEGER PRIMARY KEY AUTOINCREMENT,
+    device_id     TEXT NOT NULL,
+    user          TEXT NOT NULL,
+    weight_kg     REAL NOT NULL,
+    foot_size_mm  REAL NOT NULL,
+    target_bpm    REAL,
+    started_at    TEXT NOT NULL,
+    stopped_at    TEXT,
+    state         TEXT NOT NULL CHECK (state IN ('open', 'stopped')),
+    stop_reason   TEXT
+);
+CREATE TABLE IF NOT EXISTS landings (
+    session_id  INTEGER NOT NULL REFERENCES sessions(id),
+    idx         INTEGER NOT NULL,
+    frame       INTEGER NOT NULL,
+    t_s         REAL NOT NULL,
+    data        TEXT NOT NULL,
+    PRIMARY KEY (session_id, idx)
+);
+CREATE UNIQUE INDEX IF NOT EXISTS one_open_session ON sessions(state) WHERE state = 'open';
+"""
+
+
+class StoreError(Exception):
+    """A request the store refuses (e.g. a second open session)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SessionRecord:
+    id: int
+    device_id: str
+    user: str
+    weight_kg: float
+    foot_size_mm: float
+    target_bpm: float | None
+    started_at: str
+    stopped_at: str | None
+    state: str
+    stop_reason: str | None
+    landing_count: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def utc_now() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+
+
+class SessionStore:
+    """The SQLite database of sessions and landings at ``path`` (created when missing)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+        self._db.row_factory = sqlite3.Row
+        mode = self._db.execute("PRAGMA journal_mode=WAL").fetchone()[0]
+        if mode.lower() != "wal":
+            raise StoreError(f"{self.path}: cannot use WAL journal mode (got {mode})")
+        self._db.execute("PRAGMA synchronous=FULL")
+        self._db.execute("PRAGMA foreign_keys=ON")
+        with self._db:
+            self._db.executescript(_SCHEMA)
+            self._db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    # -- sessions --------------------------------------------------------------------------
+
+    _SELECT = (
+        "SELECT s.*, (SELECT COUNT(*) FROM landings l WHERE l.session_id = s.id) AS landing_count "
+        "FROM sessions s"
+    )
+
+    @staticmethod
+    def _record(row: sqlite3.Row) -> SessionRecord:
+        return SessionRecord(**{k: row[k] for k in row.keys()})
+
+    def open_session(
+        self,
+        *,
+        device_id: str,
+        user: str,
+        weight_kg: float,
+        foot_size_mm: float,
+        target_bpm: float | None = None,
+    ) -> SessionRecord:
+        """Start a session. Raises StoreError while another session is open."""
+        with self._lock:
+            try:
+                with self._db:
+                    cur = self._db.execute(
+                        "INSERT INTO sessions (device_id, user, weight_kg, foot_size_mm, target_bpm, "
+                        "started_at, state) VALUES (?, ?, ?, ?, ?, ?, 'open')",
+                        (device_id, user, weight_kg, foot_size_mm, target_bpm, utc_now()),
+                    )
+            except sqlite3.IntegrityError:
+                raise StoreError("a session is already open; stop it first") from None
+            row = self._db.execute(f"{self._SELECT} WHERE s.id = ?", (cur.lastrowid,)).fetchone()
+        return self._record(row)
+
+    def stop_session(self, session_id: int, reason: str = "stopped") -> SessionRecord | None:
+        """Close an open session (a stopped one is returned unchanged); None when there is none."""
+        with self._lock, self._db:
+            self._db.execute(
+                "UPDATE sessions SET state = 'stopped', stopped_at = ?, stop_reason = ? "
+                "WHERE id = ? AND state = 'open'",
+                (utc_now(), reason, session_id),
+            )
+            row = self._db.execute(f"{self._SELECT} WHERE s.id = ?", (session_id,)).fetchone()
+        return None if row is None else self._record(row)
+
+    def close_abandoned_sessions(self) -> list[SessionRecord]:
+        """Close every session left open (by a crash or kill); called once at start-up."""
+        with self._lock:
+            ids = [r[0] for r in self._db.execute("SELECT id FROM sessions WHERE state = 'open'")]
+        return [rec for i in ids if (rec := self.stop_session(i, reason="recovered")) is not None]
+
+    def get_session(self, session_id: int) -> SessionRecord | None:
+        with self._lock:
+            row = self._db.execute(f"{self._SELECT} WHERE s.id = ?", (session_id,)).fetchone()
+        return None if row is None else self._record(row)
+
+    def open_session_record(self) -> SessionRecord | None:
+        with self._lock:
+            row = self._db.execute(f"{self._SELECT} WHERE s.state = 'open'").fetchone()
+        return None if row is None else self._record(row)
+
+    def list_sessions(self, limit: int = 1000, offset: int = 0) -> list[SessionRecord]:
+        """Sessions, newest first."""
+        with self._lock:
+            rows = self._db.execute(
+                f"{self._SELECT} ORDER BY s.id DESC LIMIT ? OFFSET ?", (limit, offset)
+            ).fetchall()
+        return [self._record(r) for r in rows]
+
+    # -- landings --------------------------------------------------------------------------
+
+    def add_landing(self, session_id: int, landing: Mapping[str, Any]) -> None:
+        """Commit one landing (a protocol ``landing`` message with its ``index``) durably."""
+        with self._lock, self._db:
+            self._db.execute(
+                "INSERT INTO landings (session_id, idx, frame, t_s, data) VALUES (?, ?, ?, ?, ?)",
+                (
+                    session_id,
+                    int(landing["index"]),
+                    int(landing["frame"]),
+                    float(landing["t_s"]),
+                    json.dumps(dict(landing), allow_nan=False),
+                ),
+            )
+
+    def landings(self, session_id: int) -> list[dict[str, Any]]:
+        """Every landing of a session, in order, as the ``landing`` messages that were streamed."""
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT data FROM landings WHERE session_id = ? ORDER BY idx", (session_id,)
+            ).fetchall()
+        return [json.loads(r[0]) for r in rows]
+
+    def integrity_ok(self) -> bool:
+        with self._lock:
+            return self._db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
