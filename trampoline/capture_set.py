@@ -1,0 +1,246 @@
+"""The capture set: the folder format the estimator is fitted and evaluated on (the outside contract).
+
+::
+
+    SET/frames/NNNNNN.png   8-bit BGR, 640x480; the integer stem is the frame number
+    SET/truth.csv           header frame,x_mm,y_mm,z_mm (+ any further columns); one row per
+                            contact; a row with x, y, z empty (or no row) means no contact
+    SET/scene.json          optional: {"mat_distance_mm": Z, "contact_size_mm": L, ...}
+
+Opening a set checks its structure and truth at once; frames are decoded (and checked) only when read.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from trampoline.errors import InputError
+from trampoline.image_file import read_png, write_png
+from trampoline.json_file import positive_number, read_json_object, write_json_atomic
+
+FRAME_SIZE = (640, 480)  # (width, height) of every frame of the contract
+TRUTH_COLUMNS = ("frame", "x_mm", "y_mm", "z_mm")
+
+
+@dataclass(frozen=True, slots=True)
+class Scene:
+    """What scene.json says (None where it says nothing)."""
+
+    mat_distance_mm: float | None = None
+    contact_size_mm: float | None = None
+
+
+@dataclass(frozen=True)
+class CaptureSet:
+    """An opened capture set.
+
+    Attributes
+    ----------
+    root : the folder.
+    frame_ids : (F,) sorted frame numbers that have a PNG in frames/.
+    truth_frames : (M,) int frame number of each truth row.
+    truth_xyz : (M, 3) float truth contact (mm); NaN rows mean "no contact in this frame".
+    scene : scene.json's contents.
+    """
+
+    root: Path
+    frame_ids: tuple[int, ...]
+    truth_frames: np.ndarray
+    truth_xyz: np.ndarray
+    scene: Scene
+
+    def frame_path(self, frame: int) -> Path:
+        return self.root / "frames" / f"{frame:06d}.png"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_known", frozenset(self.frame_ids))
+
+    def read_frame(self, frame: int) -> np.ndarray:
+        """The (480, 640, 3) uint8 BGR image of ``frame``; InputError if the file is bad."""
+        path = self.frame_path(frame)
+        if frame not in self._known:  # type: ignore[attr-defined]
+            raise InputError(f"{path}: no such frame in the capture set")
+        return read_png(path, colour=True, size=FRAME_SIZE)
+
+    def frames(self, frame_ids: Sequence[int] | None = None) -> FrameSequence:
+        """A lazy sequence of images (decoded on access, so 3000 frames never sit in memory)."""
+        return FrameSequence(self, tuple(self.frame_ids if frame_ids is None else frame_ids))
+
+    def single_contact_frames(self) -> tuple[tuple[int, ...], np.ndarray]:
+        """Frames whose truth is exactly one contact, and that contact: ((K,), (K, 3)).
+
+        The correction fit needs one truth point per frame; frames with no contact or with
+        several contacts are left out of it.
+        """
+        has = ~np.isnan(self.truth_xyz[:, 0])
+        frames = self.truth_frames[has]
+        ids, counts = np.unique(frames, return_counts=True)
+        single = set(ids[counts == 1].tolist())
+        keep = np.array([f in single for f in frames.tolist()], dtype=bool)
+        order = np.argsort(frames[keep], kind="stable")
+        return tuple(int(f) for f in frames[keep][order]), self.truth_xyz[has][keep][order]
+
+
+class FrameSequence(Sequence[np.ndarray]):
+    """Frames of a capture set, read from disk on access (index -> (480, 640, 3) uint8)."""
+
+    def __init__(self, capture: CaptureSet, frame_ids: tuple[int, ...]) -> None:
+        self._capture = capture
+        self.frame_ids = frame_ids
+
+    def __len__(self) -> int:
+        return len(self.frame_ids)
+
+    def __getitem__(self, index):  # type: ignore[override]
+        if isinstance(index, slice):
+            return FrameSequence(self._capture, self.frame_ids[index])
+        return self._capture.read_frame(self.frame_ids[index])
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for frame in self.frame_ids:
+            yield self._capture.read_frame(frame)
+
+
+def _parse_float(text: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{where} is not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise InputError(f"{where} is not a finite number: {text!r}")
+    return value
+
+
+def read_truth_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Parse truth.csv into ((M,) int frames, (M, 3) float xyz with NaN rows for "no contact")."""
+    try:
+        handle = path.open(newline="", encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file (a capture set needs truth.csv)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    frames: list[int] = []
+    xyz: list[tuple[float, float, float]] = []
+    with handle:
+        try:
+            reader = csv.reader(handle)
+            header = next(reader, None)
+            if header is None:
+                raise InputError(f"{path}: empty file, expected the header {','.join(TRUTH_COLUMNS)}")
+            header = [h.strip() for h in header]
+            missing = [c for c in TRUTH_COLUMNS if c not in header]
+            if missing:
+                raise InputError(
+                    f"{path}: missing column {', '.join(repr(m) for m in missing)} "
+                    f"(header is {','.join(header)!r}, expected {','.join(TRUTH_COLUMNS)})"
+                )
+            cols = [header.index(c) for c in TRUTH_COLUMNS]
+            for row in reader:
+                line = reader.line_num
+                if not row or all(not c.strip() for c in row):
+                    continue
+                if len(row) < len(header):
+                    raise InputError(f"{path}: line {line} has {len(row)} fields, the header has {len(header)}")
+                cells = [row[c].strip() for c in cols]
+                try:
+                    frame = int(cells[0])
+                except ValueError:
+                    raise InputError(f"{path}: line {line}: frame is not an integer: {cells[0]!r}") from None
+                if frame < 0:
+                    raise InputError(f"{path}: line {line}: frame is negative: {frame}")
+                empty = [not c for c in cells[1:]]
+                if all(empty):
+                    point = (math.nan, math.nan, math.nan)
+                elif any(empty):
+                    raise InputError(f"{path}: line {line}: x_mm, y_mm, z_mm must be all given or all empty")
+                else:
+                    point = tuple(
+                        _parse_float(c, f"{path}: line {line}: {n}") for c, n in zip(cells[1:], TRUTH_COLUMNS[1:])
+                    )
+                frames.append(frame)
+                xyz.append(point)  # type: ignore[arg-type]
+        except UnicodeDecodeError:
+            raise InputError(f"{path}: not a UTF-8 text file") from None
+        except csv.Error as exc:
+            raise InputError(f"{path}: malformed CSV ({exc})") from None
+    return np.asarray(frames, dtype=np.int64), np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+
+
+def read_scene(path: Path) -> Scene:
+    """Parse scene.json (missing file -> empty Scene). Unknown keys are kept for other tools and ignored."""
+    if not path.exists():
+        return Scene()
+    data = read_json_object(path)
+    values = {}
+    for key in ("mat_distance_mm", "contact_size_mm"):
+        if key in data and data[key] is not None:
+            values[key] = positive_number(data[key], f"{path}: {key}")
+    return Scene(**values)
+
+
+def open_capture_set(root: Path | str) -> CaptureSet:
+    """Open and check a capture set folder (structure, truth.csv, scene.json); InputError on any problem."""
+    root = Path(root)
+    if not root.exists():
+        raise InputError(f"{root}: no such folder")
+    if not root.is_dir():
+        raise InputError(f"{root}: not a folder (a capture set is a folder with frames/ and truth.csv)")
+    frames_dir = root / "frames"
+    if not frames_dir.is_dir():
+        raise InputError(f"{frames_dir}: no such folder (a capture set needs frames/NNNNNN.png)")
+    ids: list[int] = []
+    for p in frames_dir.iterdir():
+        if p.suffix.lower() != ".png":
+            continue
+        if not p.stem.isdigit():
+            raise InputError(f"{p}: frame file names must be integer numbers (frames/NNNNNN.png)")
+        ids.append(int(p.stem))
+    if not ids:
+        raise InputError(f"{frames_dir}: no PNG frames")
+    if len(set(ids)) != len(ids):
+        raise InputError(f"{frames_dir}: two files name the same frame number")
+    ids.sort()
+    truth_frames, truth_xyz = read_truth_csv(root / "truth.csv")
+    known = set(ids)
+    unknown = sorted(set(truth_frames.tolist()) - known)
+    if unknown:
+        raise InputError(
+            f"{root / 'truth.csv'}: frame {unknown[0]} has no image frames/{unknown[0]:06d}.png"
+            + (f" ({len(unknown)} such frames)" if len(unknown) > 1 else "")
+        )
+    return CaptureSet(root, tuple(ids), truth_frames, truth_xyz, read_scene(root / "scene.json"))
+
+
+def write_capture_set(
+    root: Path | str,
+    frames: Iterable[tuple[int, np.ndarray, Sequence[tuple[float, float, float]]]],
+    *,
+    scene: dict | None = None,
+    compression: int = 3,
+) -> int:
+    """Write a capture set: ``frames`` yields (frame number, (480, 640, 3) uint8 BGR image, truth
+    contacts [(x, y, z) mm, ...]); ``scene`` is written as scene.json. Returns the frame count."""
+    root = Path(root)
+    (root / "frames").mkdir(parents=True, exist_ok=True)
+    count = 0
+    with (root / "truth.csv").open("w", newline="", encoding="utf-8") as handle:
+        out = csv.writer(handle, lineterminator="\n")
+        out.writerow(TRUTH_COLUMNS)
+        for frame, image, contacts in frames:
+            if image.shape != (FRAME_SIZE[1], FRAME_SIZE[0], 3):
+                raise ValueError(f"frame {frame}: image shape {image.shape}, expected (480, 640, 3)")
+            write_png(root / "frames" / f"{frame:06d}.png", image, compression=compression)
+            if not contacts:
+                out.writerow([frame, "", "", ""])
+            for x, y, z in contacts:
+                out.writerow([frame, f"{x:.3f}", f"{y:.3f}", f"{z:.3f}"])
+            count += 1
+    if scene is not None:
+        write_json_atomic(root / "scene.json", scene)
+    return count

@@ -1,0 +1,83 @@
+"""`trampoline estimate CAPTURE_SET --camera camera.json --correction correction.json -o estimates.csv`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DESCRIPTION = """\
+Run the estimator on every frame of a capture set and write estimates.csv: header
+frame,x_mm,y_mm,z_mm then area_px, confidence and the fitted ellipse (pixels); one row per
+contact, largest first; a frame with no contact gets one row with x, y, z empty. The method
+(paper or default) is the one stored in the correction file. The contact size is the set's
+scene.json contact_size_mm when given (or --contact-size-mm), else the one the correction was
+fitted with. A progress bar is drawn when stderr is a terminal.
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "estimate", help="estimate 3-D contacts for every frame of a capture set",
+        description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("capture_set", metavar="CAPTURE_SET", type=Path, help="capture set folder (frames/)")
+    p.add_argument("--camera", metavar="camera.json", type=Path, required=True, help="camera file")
+    p.add_argument("--correction", metavar="correction.json", type=Path, required=True, help="correction file")
+    p.add_argument("--contact-size-mm", metavar="L", type=float, help="real contact size, mm (overrides scene.json)")
+    p.add_argument("-o", "--output", metavar="estimates.csv", type=Path, required=True, help="CSV file to write")
+    p.set_defaults(func=run)
+
+
+def build_estimator(camera, correction, contact_size_mm: float | None):
+    """An Estimator for ``camera`` and ``correction``, resized to ``contact_size_mm`` when given."""
+    from estimator.pipeline import Estimator
+
+    estimator = Estimator(camera, correction)
+    if contact_size_mm is not None and contact_size_mm != getattr(correction, "contact_size_mm", None):
+        estimator = estimator.with_contact_size(contact_size_mm)
+    return estimator
+
+
+def check_camera_matches(camera, camera_path: Path, frame_size: tuple[int, int]) -> None:
+    from trampoline.errors import InputError
+
+    if tuple(camera.image_size) != tuple(frame_size):
+        w, h = camera.image_size
+        raise InputError(f"{camera_path}: calibrated for {w}x{h} images, the frames are {frame_size[0]}x{frame_size[1]}")
+
+
+def run(args: argparse.Namespace) -> int:
+    import math
+    import os
+
+    from trampoline.calibration_files import load_camera, load_correction
+    from trampoline.capture_set import FRAME_SIZE, open_capture_set
+    from trampoline.errors import InputError
+    from trampoline.estimates_csv import EstimatesWriter
+    from trampoline.progress import ProgressBar
+
+    camera = load_camera(args.camera)
+    correction = load_correction(args.correction)
+    capture = open_capture_set(args.capture_set)
+    check_camera_matches(camera, args.camera, FRAME_SIZE)
+    size = args.contact_size_mm if args.contact_size_mm is not None else capture.scene.contact_size_mm
+    if size is not None and (not math.isfinite(size) or size <= 0):
+        raise InputError(f"--contact-size-mm: must be a finite number > 0, got {size}")
+    estimator = build_estimator(camera, correction, size)
+    bar = ProgressBar(len(capture.frame_ids), "estimate")
+    tmp = args.output.with_name(f".{args.output.name}.part")
+    contacts = 0
+    try:
+        with tmp.open("w", newline="", encoding="utf-8") as handle:
+            writer = EstimatesWriter(handle)
+            for n, frame in enumerate(capture.frame_ids, 1):
+                result = estimator.process(capture.read_frame(frame))
+                writer.write_frame(frame, result.contacts)
+                contacts += len(result.contacts)
+                bar.update(n)
+        os.replace(tmp, args.output)
+    finally:
+        bar.close()
+        tmp.unlink(missing_ok=True)
+    print(f"{len(capture.frame_ids)} frames, {contacts} contacts -> {args.output}")
+    return 0

@@ -1,0 +1,78 @@
+"""`trampoline fit-correction CAPTURE_SET --camera camera.json -o correction.json`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DESCRIPTION = """\
+Fit every coefficient an estimator method needs from a capture set's truth (frames with exactly
+one truth contact are used) and write a versioned correction file {"format":
+"trampoline.correction", "version": 1, "method": ...}. The camera-to-mat distance and the real
+contact size come from the set's scene.json unless given here (flags override scene.json).
+Methods: "default" (calibrated back-projection onto the mat) and "paper" (the I3D-FCE paper's
+similarity ratio and linear corrections, Section II).
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "fit-correction", help="fit the estimator's correction to a capture set's truth",
+        description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("capture_set", metavar="CAPTURE_SET", type=Path, help="capture set folder (frames/, truth.csv)")
+    p.add_argument("--camera", metavar="camera.json", type=Path, required=True, help="camera file from calibrate-camera")
+    p.add_argument("--mat-distance-mm", metavar="Z", type=float, help="camera to resting mat, mm (overrides scene.json)")
+    p.add_argument("--contact-size-mm", metavar="L", type=float, help="real size of the contact, mm (overrides scene.json)")
+    p.add_argument("--method", choices=("paper", "default"), default="default", help="estimator method (default: default)")
+    p.add_argument("-o", "--output", metavar="correction.json", type=Path, required=True, help="correction file to write")
+    p.set_defaults(func=run)
+
+
+def resolve_scene_value(flag: float | None, scene_value: float | None, name: str, capture_root: Path) -> float:
+    """The flag if given, else scene.json's value; InputError when neither (or a bad flag)."""
+    import math
+
+    from trampoline.errors import InputError
+
+    option = "--" + name.replace("_", "-")
+    if flag is not None:
+        if not math.isfinite(flag) or flag <= 0:
+            raise InputError(f"{option}: must be a finite number > 0, got {flag}")
+        return float(flag)
+    if scene_value is None:
+        raise InputError(f"{capture_root / 'scene.json'}: no {name}; give {option}")
+    return scene_value
+
+
+def fit_capture_set(capture, camera, method: str, mat_distance_mm: float, contact_size_mm: float):
+    """Fit a Correction on the frames of ``capture`` with exactly one truth contact."""
+    from estimator.correction import fit_correction
+    from trampoline.errors import InputError
+
+    frame_ids, truth = capture.single_contact_frames()
+    if not frame_ids:
+        raise InputError(f"{capture.root / 'truth.csv'}: no frame with exactly one truth contact to fit on")
+    try:
+        return fit_correction(
+            capture.frames(frame_ids), truth, camera, method=method,
+            mat_distance_mm=mat_distance_mm, contact_size_mm=contact_size_mm,
+        )
+    except ValueError as exc:
+        raise InputError(f"{capture.root}: {exc}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from trampoline.calibration_files import load_camera, save_correction
+    from trampoline.capture_set import open_capture_set
+
+    camera = load_camera(args.camera)
+    capture = open_capture_set(args.capture_set)
+    mat = resolve_scene_value(args.mat_distance_mm, capture.scene.mat_distance_mm, "mat_distance_mm", capture.root)
+    size = resolve_scene_value(args.contact_size_mm, capture.scene.contact_size_mm, "contact_size_mm", capture.root)
+    correction = fit_capture_set(capture, camera, args.method, mat, size)
+    save_correction(args.output, correction)
+    n = len(capture.single_contact_frames()[0])
+    print(f"fitted method {args.method!r} on {n} frames (mat distance {mat:g} mm, contact size {size:g} mm)")
+    print(f"wrote {args.output}")
+    return 0
