@@ -1,0 +1,1 @@
+"""The class view: every trampoline of a gym on one screen, gathered over Zenoh (`trampoline class`)."""
