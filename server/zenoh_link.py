@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
 from server.bus import MessageBus, Subscriber, SubscriberStalled
+from server.messages import dumps
 from server.zenoh_config import build_config, check_key_chunk
 
 if TYPE_CHECKING:
@@ -44,8 +44,8 @@ _RETRY_MAX_S = 30.0
 
 
 def encode(message: dict[str, Any]) -> bytes:
-    """The JSON bytes of a protocol message, as Zenoh carries it."""
-    return json.dumps(message, separators=(",", ":"), allow_nan=False).encode()
+    """The JSON bytes of a protocol message: the WebSocket's text frame, UTF-8 encoded."""
+    return dumps(message).encode()
 
 
 class ZenohLink:
