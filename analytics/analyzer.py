@@ -1,0 +1,71 @@
+"""The analytics entry point: one call per frame, the same online (server) and offline (video)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from analytics.events import AnalyticsUpdate
+from analytics.feet import FootTracker
+from analytics.landings import LandingDetector
+from analytics.settings import AnalyticsSettings
+from estimator.contact import Contact
+
+
+class JumpAnalyzer:
+    """Feet and landings from the estimator's per-frame contacts.
+
+    Parameters
+    ----------
+    fps : float
+        Nominal frame rate of the source (> 0); used to check that ``t_s`` and ``frame`` agree
+        only loosely (sources drop frames), and by consumers to convert frames to time.
+    settings : AnalyticsSettings, optional
+        Thresholds (defaults documented in docs/analytics.md).
+
+    Notes
+    -----
+    Call :meth:`update` once per processed frame, in order, including frames without contacts
+    (an empty sequence). A landing is returned once, in the update of the frame that confirms it,
+    at most ``settings.max_delay_frames`` frames after its peak.
+    """
+
+    def __init__(self, fps: float, settings: AnalyticsSettings | None = None) -> None:
+        if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
+            raise ValueError(f"fps: {fps!r} must be a positive number")
+        self.fps = float(fps)
+        self.settings = settings or AnalyticsSettings()
+        self._feet = FootTracker(self.settings)
+        self._landings = LandingDetector(self.settings)
+        self._last: tuple[int, float] | None = None
+
+    @property
+    def jump_count(self) -> int:
+        """Landings emitted so far."""
+        return self._landings.count
+
+    def update(self, frame: int, t_s: float, contacts: Sequence[Contact]) -> AnalyticsUpdate:
+        """Feed one frame.
+
+        Parameters
+        ----------
+        frame : int
+            Frame index from the source; strictly increasing (gaps are dropped frames).
+        t_s : float
+            Time of the frame in seconds; strictly increasing.
+        contacts : sequence of Contact
+            This frame's contacts, largest first; empty when nothing touches the mat.
+        """
+        if isinstance(frame, bool) or not isinstance(frame, int):
+            raise ValueError(f"frame: {frame!r} is not an integer")
+        if not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
+            raise ValueError(f"t_s: {t_s!r} is not a finite number")
+        if self._last is not None and (frame <= self._last[0] or t_s <= self._last[1]):
+            raise ValueError(f"frame {frame} at t_s {t_s}: not after frame {self._last[0]} at {self._last[1]}")
+        for c in contacts:
+            if not all(math.isfinite(v) for v in (c.x_mm, c.y_mm, c.z_mm)):
+                raise ValueError(f"frame {frame}: contact with a non-finite coordinate {c!r}")
+        self._last = (frame, float(t_s))
+        feet, tracked = self._feet.update(frame, float(t_s), contacts)
+        landings = self._landings.update(frame, float(t_s), tracked)
+        return AnalyticsUpdate(feet=feet, landings=landings)

@@ -1,0 +1,155 @@
+"""Feet from contacts: frame-to-frame association with gating, stable ids, left and right."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from analytics.events import FootState
+from analytics.settings import AnalyticsSettings
+from estimator.contact import Contact
+
+@dataclass(slots=True)
+class _Track:
+    id: int
+    x: float  # last measured position (the gate's centre)
+    y: float
+    sx: float  # smoothed position (what is shown)
+    sy: float
+    z: float
+    last_frame: int
+    last_t: float
+    side: str | None = None
+    hits: int = 1
+
+
+@dataclass(frozen=True, slots=True)
+class TrackedContact:
+    """A contact of this frame with the foot it belongs to."""
+
+    foot_id: int
+    side: str | None
+    x_mm: float
+    y_mm: float
+    z_mm: float
+
+
+def assign(cost: Sequence[Sequence[float]], gate: Sequence[float]) -> list[tuple[int, int]]:
+    """Minimum-cost matching of rows (feet) to columns (contacts) within each row's gate.
+
+    Matching row i to column j saves ``1 - cost[i][j] / gate[i]``: the result has the most
+    matches, then the closest ones relative to each gate (a foot seen last frame, with a tight
+    gate, wins over one unseen for long at the same distance). Exact (depth-first over
+    the gated pairs), which is cheap for the few feet and contacts of a frame.
+    Returns the matched (row, column) pairs.
+    """
+    options = [[j for j, d in enumerate(row) if d <= gate[i]] for i, row in enumerate(cost)]
+    best: list[tuple[int, int]] = []
+    best_saving = -1.0
+
+    def search(i: int, used: frozenset[int], saving: float, picked: list[tuple[int, int]]) -> None:
+        nonlocal best, best_saving
+        if i == len(options):
+            if saving > best_saving + 1e-12:
+                best_saving, best = saving, list(picked)
+            return
+        for j in options[i]:
+            if j not in used:
+                picked.append((i, j))
+                search(i + 1, used | {j}, saving + 1.0 - cost[i][j] / gate[i], picked)
+                picked.pop()
+        search(i + 1, used, saving, picked)
+
+    search(0, frozenset(), 0.0, [])
+    return best
+
+
+def lateral(x_mm: float, y_mm: float, facing: str) -> float:
+    """Position along the user's left-to-right axis (larger = more to the user's right).
+
+    The mat frame has X with the image column, Y with the image row, Z down toward the camera, so
+    seen from above a user facing +Y has +X on the right hand.
+    """
+    if facing == "+y":
+        return x_mm
+    if facing == "-y":
+        return -x_mm
+    if facing == "+x":
+        return -y_mm
+    return y_mm  # "-x"
+
+
+class FootTracker:
+    """Associates each frame's contacts with feet.
+
+    Parameters
+    ----------
+    settings : AnalyticsSettings
+        ``gate_mm``, ``gate_growth_mm_s``, ``max_gate_mm``, ``keep_s``, ``hold_frames``,
+        ``position_alpha``, ``facing``, ``min_confidence``, ``max_contacts``.
+    """
+
+    def __init__(self, settings: AnalyticsSettings) -> None:
+        self._s = settings
+        self._tracks: list[_Track] = []
+        self._next_id = 1
+
+    def update(
+        self, frame: int, t_s: float, contacts: Sequence[Contact]
+    ) -> tuple[tuple[FootState, ...], tuple[TrackedContact, ...]]:
+        """Feed one frame. Returns the feet to show and this frame's contacts with their foot ids."""
+        s = self._s
+        kept = [c for c in contacts if c.confidence >= s.min_confidence][: s.max_contacts]
+        # a foot seen in a single frame is more likely noise: it is forgotten sooner
+        self._tracks = [
+            tr
+            for tr in self._tracks
+            if t_s - tr.last_t <= s.keep_s and (tr.hits > 1 or frame - tr.last_frame <= s.hold_frames)
+        ]
+        tracks = self._tracks
+        cost = [[math.hypot(c.x_mm - tr.x, c.y_mm - tr.y) for c in kept] for tr in tracks]
+        gate = [min(s.max_gate_mm, s.gate_mm + s.gate_growth_mm_s * (t_s - tr.last_t)) for tr in tracks]
+        matches = assign(cost, gate) if kept and tracks else []
+        matched_contact: dict[int, _Track] = {}
+        for i, j in matches:
+            matched_contact[j] = tracks[i]
+        seen: list[tuple[_Track, Contact]] = []
+        for j, c in enumerate(kept):
+            tr = matched_contact.get(j)
+            if tr is None:
+                tr = _Track(self._next_id, c.x_mm, c.y_mm, c.x_mm, c.y_mm, c.z_mm, frame, t_s)
+                self._next_id += 1
+                self._tracks.append(tr)
+            else:
+                a = s.position_alpha if tr.last_frame == frame - 1 else 1.0
+                tr.sx += a * (c.x_mm - tr.sx)
+                tr.sy += a * (c.y_mm - tr.sy)
+                tr.x, tr.y = c.x_mm, c.y_mm
+                tr.hits += 1
+            tr.z = c.z_mm
+            tr.last_frame = frame
+            tr.last_t = t_s
+            seen.append((tr, c))
+        self._assign_sides([tr for tr, _ in seen])
+        feet = []
+        for tr in sorted(self._tracks, key=lambda tr: tr.id):
+            if tr.last_frame == frame:
+                feet.append(FootState(tr.id, tr.side, tr.sx, tr.sy, tr.z, True))
+            elif frame - tr.last_frame <= s.hold_frames:
+                feet.append(FootState(tr.id, tr.side, tr.sx, tr.sy, 0.0, False))
+        tracked = tuple(TrackedContact(tr.id, tr.side, c.x_mm, c.y_mm, c.z_mm) for tr, c in seen)
+        return tuple(feet), tracked
+
+    def _assign_sides(self, seen: list[_Track]) -> None:
+        facing = self._s.facing
+        if len(seen) >= 2:
+            ordered = sorted(seen, key=lambda tr: lateral(tr.x, tr.y, facing))
+            ordered[0].side = "left"
+            ordered[-1].side = "right"
+            for tr in ordered[1:-1]:
+                tr.side = None
+        elif len(seen) == 1 and seen[0].side is None:
+            others = [tr.side for tr in self._tracks if tr is not seen[0] and tr.side is not None]
+            if len(others) == 1:
+                seen[0].side = "right" if others[0] == "left" else "left"

@@ -1,0 +1,226 @@
+"""Landings from tracked contacts: contact phases of the whole body, their deepest instant,
+confirmed a bounded number of frames after it."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from analytics.events import Landing
+from analytics.feet import TrackedContact
+from analytics.settings import AnalyticsSettings
+
+G_M_S2 = 9.80665  # standard gravity
+
+
+def jump_height_mm(flight_time_s: float) -> float:
+    """Height of the centre of mass above take-off for a ballistic flight of ``flight_time_s``:
+    h = g t^2 / 8 (rise time t/2, h = g (t/2)^2 / 2), in millimetres."""
+    return 1000.0 * G_M_S2 * flight_time_s * flight_time_s / 8.0
+
+
+def parabola_peak(y0: float, y1: float, y2: float) -> tuple[float, float]:
+    """Vertex of the parabola through (-1, y0), (0, y1), (1, y2): (offset in [-0.5, 0.5], value).
+    Offset 0 and value y1 where the three points do not bend downward."""
+    denom = y0 - 2.0 * y1 + y2
+    if denom >= 0:
+        return 0.0, y1
+    delta = max(-0.5, min(0.5, 0.5 * (y0 - y2) / denom))
+    return delta, y1 - 0.25 * (y0 - y2) * delta
+
+
+@dataclass(slots=True)
+class _Sample:
+    frame: int
+    t: float
+    depth: float  # deepest loaded contact: the mat's deflection under the body
+    x: float  # depth-weighted centre of the loaded contacts (a centre-of-pressure proxy)
+    y: float
+    foot_z: dict[int, float]
+    foot_side: dict[int, str | None]
+
+
+@dataclass(slots=True)
+class _Phase:
+    prev_t: float | None  # time of the unloaded frame before the first sample (None: stream start)
+    samples: list[_Sample] = field(default_factory=list)
+    next_t: float | None = None  # time of the first unloaded frame after the last sample
+    peak: int = 0
+    emitted: bool = False
+    foot_first_t: dict[int, float] = field(default_factory=dict)
+
+    def touchdown_t(self) -> float | None:
+        """Sub-frame touchdown: the depth of the first two samples extrapolated back to zero."""
+        if self.prev_t is None:
+            return None
+        s0 = self.samples[0]
+        if len(self.samples) > 1:
+            s1 = self.samples[1]
+            if s1.frame == s0.frame + 1 and s1.depth > s0.depth:
+                t = s0.t - s0.depth * (s1.t - s0.t) / (s1.depth - s0.depth)
+                return max(self.prev_t, min(s0.t, t))
+        return 0.5 * (self.prev_t + s0.t)
+
+    def takeoff_t(self) -> float:
+        """Sub-frame take-off: the depth of the last two samples extrapolated forward to zero."""
+        s1 = self.samples[-1]
+        hi = self.next_t if self.next_t is not None else s1.t
+        if len(self.samples) > 1:
+            s0 = self.samples[-2]
+            if s1.frame == s0.frame + 1 and s0.depth > s1.depth:
+                t = s1.t + s1.depth * (s1.t - s0.t) / (s0.depth - s1.depth)
+                return max(s1.t, min(hi, t))
+        return 0.5 * (s1.t + hi)
+
+
+@dataclass(frozen=True, slots=True)
+class _Contact:
+    touchdown_t: float | None
+    takeoff_t: float
+
+
+class LandingDetector:
+    """Turns per-frame tracked contacts into landings.
+
+    The body is in a contact phase while any contact is at least ``flight_depth_mm`` deep; load
+    gaps no longer than ``min_flight_s`` are drop-outs inside the phase. A phase is a landing when
+    it follows a flight of ``min_flight_s``..``max_flight_s`` after a real contact phase (at least
+    ``min_contact_frames`` loaded frames) and presses the mat at least ``min_peak_depth_mm`` deep and
+    ``min_excursion_mm`` deeper than where it began. The landing is the deepest sample, confirmed
+    once depth has come back up ``turn_mm`` over ``confirm_frames`` frames, and at the latest
+    ``max_delay_frames`` frames after it.
+    """
+
+    def __init__(self, settings: AnalyticsSettings) -> None:
+        self._s = settings
+        self._phase: _Phase | None = None
+        self._last_contact: _Contact | None = None
+        self._last_t: float | None = None
+        self._count = 0
+
+    @property
+    def count(self) -> int:
+        """Landings emitted so far."""
+        return self._count
+
+    def update(self, frame: int, t_s: float, contacts: Sequence[TrackedContact]) -> tuple[Landing, ...]:
+        s = self._s
+        loaded = [c for c in contacts if c.z_mm >= s.flight_depth_mm]
+        phase = self._phase
+        if loaded:
+            if phase is None:
+                phase = self._phase = _Phase(prev_t=self._last_t)
+            phase.next_t = None
+            phase.samples.append(self._sample(frame, t_s, loaded))
+            for c in loaded:
+                phase.foot_first_t.setdefault(c.foot_id, t_s)
+            if not phase.emitted and phase.samples[-1].depth > phase.samples[phase.peak].depth:
+                phase.peak = len(phase.samples) - 1
+        elif phase is not None:
+            if phase.next_t is None:
+                phase.next_t = t_s
+            if t_s - phase.samples[-1].t > s.min_flight_s:
+                self._close(phase)
+                phase = self._phase = None
+        self._last_t = t_s
+        if phase is None or phase.emitted:
+            return ()
+        landing = self._confirm(phase, frame)
+        return () if landing is None else (landing,)
+
+    @staticmethod
+    def _sample(frame: int, t_s: float, loaded: Sequence[TrackedContact]) -> _Sample:
+        w = sum(c.z_mm for c in loaded)
+        return _Sample(
+            frame,
+            t_s,
+            max(c.z_mm for c in loaded),
+            sum(c.x_mm * c.z_mm for c in loaded) / w,
+            sum(c.y_mm * c.z_mm for c in loaded) / w,
+            {c.foot_id: c.z_mm for c in loaded},
+            {c.foot_id: c.side for c in loaded},
+        )
+
+    def _close(self, phase: _Phase) -> None:
+        if len(phase.samples) < self._s.min_contact_frames:
+            return  # a blip: the flight goes on
+        self._last_contact = _Contact(phase.touchdown_t(), phase.takeoff_t())
+
+    def _confirm(self, phase: _Phase, frame: int) -> Landing | None:
+        s = self._s
+        samples = phase.samples
+        peak = samples[phase.peak]
+        since = frame - peak.frame
+        if since < 1 or since > s.max_delay_frames:
+            return None
+        if since < s.max_delay_frames:
+            after = len(samples) - 1 - phase.peak
+            last = samples[-1]
+            if not (after >= s.confirm_frames and last.frame == frame and peak.depth - last.depth >= s.turn_mm):
+                return None
+        prev = self._last_contact
+        if prev is None or len(samples) < s.min_contact_frames or peak.depth < s.min_peak_depth_mm:
+            return None
+        if peak.depth - min(x.depth for x in samples[: phase.peak + 1]) < s.min_excursion_mm:
+            return None
+        touchdown = phase.touchdown_t()
+        if touchdown is None:
+            return None
+        flight = touchdown - prev.takeoff_t
+        if not 0.5 * s.min_flight_s <= flight <= s.max_flight_s:
+            return None
+        phase.emitted = True
+        self._count += 1
+        return self._landing(phase, prev, touchdown, flight, frame)
+
+    def _landing(self, phase: _Phase, prev: _Contact, touchdown: float, flight: float, frame: int) -> Landing:
+        s = self._s
+        samples = phase.samples
+        p = phase.peak
+        peak = samples[p]
+        t_peak, depth = peak.t, peak.depth
+        if 0 < p < len(samples) - 1:
+            a, b = samples[p - 1], samples[p + 1]
+            if a.frame == peak.frame - 1 and b.frame == peak.frame + 1:
+                delta, depth = parabola_peak(a.depth, peak.depth, b.depth)
+                t_peak = peak.t + delta * (b.t - a.t) / 2.0
+        first_t = samples[0].t
+        early = [f for f, t in phase.foot_first_t.items() if t <= first_t + s.pair_window_s]
+        side: dict[int, str | None] = {}
+        foot_depth: dict[int, float] = {}
+        seen: dict[int, int] = {}
+        for x in samples:
+            for f in early:
+                if f in x.foot_z:
+                    side[f] = x.foot_side[f] or side.get(f)
+                    foot_depth[f] = max(foot_depth.get(f, 0.0), x.foot_z[f])
+                    seen[f] = seen.get(f, 0) + 1
+        # a foot loaded in a single frame is a blip, unless it is the only one
+        feet = [f for f in early if seen.get(f, 0) >= 2] or early[:1]
+        order = {"left": 0, "right": 1, None: 2}
+        feet.sort(key=lambda f: (order[side.get(f)], f))
+        w = sum(x.depth for x in samples)
+        x_mm = sum(x.x * x.depth for x in samples) / w
+        y_mm = sum(x.y * x.depth for x in samples) / w
+        contact = None if prev.touchdown_t is None else prev.takeoff_t - prev.touchdown_t
+        height = jump_height_mm(flight)
+        by_side = {side.get(f): foot_depth[f] for f in feet if side.get(f) is not None}
+        return Landing(
+            t_s=t_peak,
+            frame=peak.frame,
+            x_mm=x_mm,
+            y_mm=y_mm,
+            depth_mm=depth,
+            feet=len(feet),
+            foot_ids=tuple(feet),
+            contact_time_s=contact,
+            flight_time_s=flight,
+            jump_height_mm=height,
+            rsi=None if not contact else (height / 1000.0) / contact,
+            jump_index=self._count,
+            sides=tuple(side.get(f) for f in feet),
+            left_depth_mm=by_side.get("left"),
+            right_depth_mm=by_side.get("right"),
+            touchdown_t_s=touchdown,
+            emitted_frame=frame,
+        )

@@ -1,0 +1,233 @@
+"""Live session figures from landings: counts, rates, heights, intensity, energy, dispersion,
+symmetry, rhythm and fatigue (definitions in docs/analytics.md)."""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from analytics import energy
+from analytics.events import Landing
+from analytics.settings import AnalyticsSettings
+
+# chi-square quantile, 2 degrees of freedom, p = 0.95: scales a covariance to its 95 % ellipse.
+CHI2_2DOF_95 = 5.991464547107979
+MIN_TREND_SPAN_S = 20.0
+
+
+@dataclass(frozen=True, slots=True)
+class SessionFigures:
+    """The figures of a session at one instant; None where too few landings to say."""
+
+    start_t_s: float
+    duration_s: float
+    jump_count: int
+    jumps_per_min: float
+    jumps_per_min_rolling: float
+    mean_jump_height_mm: float | None
+    best_jump_height_mm: float | None
+    mean_peak_depth_mm: float | None
+    mean_flight_time_s: float | None
+    mean_contact_time_s: float | None
+    mean_rsi: float | None
+    intensity_met: float
+    intensity_zone: str
+    mean_intensity_met: float
+    energy_kcal: float | None
+    mean_x_mm: float | None
+    mean_y_mm: float | None
+    centre_offset_mm: float | None
+    ellipse95_major_mm: float | None
+    ellipse95_minor_mm: float | None
+    ellipse95_angle_deg: float | None
+    ellipse95_area_cm2: float | None
+    two_foot_landings: int
+    left_landings: int
+    right_landings: int
+    depth_symmetry_pct: float | None
+    interval_mean_s: float | None
+    interval_sd_s: float | None
+    interval_cv_pct: float | None
+    bpm: float | None
+    target_bpm: float | None
+    bpm_error: float | None
+    on_beat_pct: float | None
+    flight_time_slope_s_per_min: float | None
+    depth_slope_mm_per_min: float | None
+    jump_height_slope_mm_per_min: float | None
+
+    def to_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def _positive(name: str, value: float | None, optional: bool) -> float | None:
+    if value is None and optional:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name}: {value!r} must be a positive number")
+    return float(value)
+
+
+def _slope_per_min(t: np.ndarray, v: np.ndarray) -> float | None:
+    if len(t) < 3 or t[-1] - t[0] < MIN_TREND_SPAN_S:
+        return None
+    tc = t - t.mean()
+    return float((tc * (v - v.mean())).sum() / (tc * tc).sum() * 60.0)
+
+
+class SessionTracker:
+    """Accumulates a session's landings and answers its figures at any instant.
+
+    Parameters
+    ----------
+    weight_kg : float or None
+        The user's body mass; None leaves ``energy_kcal`` unknown.
+    target_bpm : float, optional
+        Target landings per minute; enables ``bpm_error`` and ``on_beat_pct``.
+    start_t_s : float, optional
+        Session start on the landings' clock; by default the first landing's or the first
+        ``figures`` call's time, whichever comes first.
+    settings : AnalyticsSettings, optional
+    """
+
+    def __init__(
+        self,
+        weight_kg: float | None,
+        target_bpm: float | None = None,
+        *,
+        start_t_s: float | None = None,
+        settings: AnalyticsSettings | None = None,
+    ) -> None:
+        self.weight_kg = _positive("weight_kg", weight_kg, optional=True)
+        self.target_bpm = _positive("target_bpm", target_bpm, optional=True)
+        if start_t_s is not None and not math.isfinite(start_t_s):
+            raise ValueError(f"start_t_s: {start_t_s!r} is not finite")
+        self.start_t_s = start_t_s
+        self.settings = settings or AnalyticsSettings()
+        self._landings: list[Landing] = []
+        self._t: list[float] = []
+        self._work: list[float] = []  # cumulative jump work, J/kg, after each landing
+
+    @property
+    def landings(self) -> tuple[Landing, ...]:
+        return tuple(self._landings)
+
+    def add(self, landing: Landing) -> None:
+        """Add the next landing (in time order)."""
+        if self._t and landing.t_s < self._t[-1]:
+            raise ValueError(f"landing at t_s {landing.t_s} is before the previous one at {self._t[-1]}")
+        if self.start_t_s is None:
+            self.start_t_s = landing.t_s
+        self._landings.append(landing)
+        self._t.append(landing.t_s)
+        w = energy.jump_work_j_per_kg(landing.jump_height_mm, self.settings.muscle_efficiency)
+        self._work.append((self._work[-1] if self._work else 0.0) + w)
+
+    def figures(self, now_t_s: float) -> SessionFigures:
+        """The figures at ``now_t_s`` (landings after it are not counted)."""
+        if not math.isfinite(now_t_s):
+            raise ValueError(f"now_t_s: {now_t_s!r} is not finite")
+        s = self.settings
+        if self.start_t_s is None:
+            self.start_t_s = now_t_s
+        start = self.start_t_s
+        n = bisect_left(self._t, now_t_s + 1e-12)
+        lands = self._landings[:n]
+        duration = max(0.0, now_t_s - start)
+        work_total = self._work[n - 1] if n else 0.0
+        win = min(s.rolling_window_s, duration)
+        first_in_win = bisect_left(self._t, now_t_s - s.rolling_window_s, 0, n)
+        in_win = n - first_in_win
+        work_before = self._work[first_in_win - 1] if first_in_win else 0.0
+        rolling_rate = 60.0 * in_win / win if win > 0 else 0.0
+        live_met = energy.met(work_total - work_before, win, s.rest_met)
+        mean_met = energy.met(work_total, duration, s.rest_met)
+        kcal = None if self.weight_kg is None else energy.kcal(self.weight_kg, duration, work_total, s.rest_met)
+
+        t = np.array([x.t_s for x in lands], float)
+        h = np.array([x.jump_height_mm for x in lands], float)
+        d = np.array([x.depth_mm for x in lands], float)
+        f = np.array([x.flight_time_s for x in lands], float)
+        ct = [x.contact_time_s for x in lands if x.contact_time_s is not None]
+        rsi = [x.rsi for x in lands if x.rsi is not None]
+        xy = np.array([[x.x_mm, x.y_mm] for x in lands], float).reshape(-1, 2)
+
+        mean_x = mean_y = offset = major = minor = angle = area = None
+        if n:
+            mean_x, mean_y = (float(v) for v in xy.mean(axis=0))
+            offset = math.hypot(mean_x, mean_y)
+        if n >= 3:
+            cov = np.cov(xy.T)
+            evals, evecs = np.linalg.eigh(cov)
+            evals = np.clip(evals, 0.0, None)
+            major = float(math.sqrt(CHI2_2DOF_95 * evals[1]))
+            minor = float(math.sqrt(CHI2_2DOF_95 * evals[0]))
+            angle = float(math.degrees(math.atan2(evecs[1, 1], evecs[0, 1])) % 180.0)
+            area = math.pi * major * minor / 100.0
+
+        two = [x for x in lands if x.feet >= 2]
+        lefts = sum(1 for x in lands if x.feet == 1 and x.sides == ("left",))
+        rights = sum(1 for x in lands if x.feet == 1 and x.sides == ("right",))
+        si = [
+            (x.left_depth_mm - x.right_depth_mm) / (0.5 * (x.left_depth_mm + x.right_depth_mm)) * 100.0
+            for x in two
+            if x.left_depth_mm and x.right_depth_mm
+        ]
+
+        iv = np.diff(t)
+        iv = iv[(iv > 0) & (iv <= s.max_interval_s)]
+        iv_mean = iv_sd = iv_cv = bpm = bpm_err = on_beat = None
+        if len(iv):
+            iv_mean = float(iv.mean())
+            iv_sd = float(iv.std(ddof=1)) if len(iv) > 1 else 0.0
+            iv_cv = 100.0 * iv_sd / iv_mean
+            recent = np.diff(t[first_in_win:])
+            recent = recent[(recent > 0) & (recent <= s.max_interval_s)]
+            if len(recent) and now_t_s - t[-1] <= s.max_interval_s:
+                bpm = float(60.0 / np.median(recent))
+            if self.target_bpm is not None:
+                period = 60.0 / self.target_bpm
+                bpm_err = float(np.mean(np.abs(60.0 / iv - self.target_bpm)))
+                on_beat = float(100.0 * np.mean(np.abs(iv - period) <= s.rhythm_tolerance * period))
+
+        return SessionFigures(
+            start_t_s=start,
+            duration_s=duration,
+            jump_count=n,
+            jumps_per_min=60.0 * n / duration if duration > 0 else 0.0,
+            jumps_per_min_rolling=rolling_rate,
+            mean_jump_height_mm=float(h.mean()) if n else None,
+            best_jump_height_mm=float(h.max()) if n else None,
+            mean_peak_depth_mm=float(d.mean()) if n else None,
+            mean_flight_time_s=float(f.mean()) if n else None,
+            mean_contact_time_s=float(np.mean(ct)) if ct else None,
+            mean_rsi=float(np.mean(rsi)) if rsi else None,
+            intensity_met=live_met,
+            intensity_zone=energy.zone(live_met),
+            mean_intensity_met=mean_met,
+            energy_kcal=kcal,
+            mean_x_mm=mean_x,
+            mean_y_mm=mean_y,
+            centre_offset_mm=offset,
+            ellipse95_major_mm=major,
+            ellipse95_minor_mm=minor,
+            ellipse95_angle_deg=angle,
+            ellipse95_area_cm2=area,
+            two_foot_landings=len(two),
+            left_landings=lefts,
+            right_landings=rights,
+            depth_symmetry_pct=float(np.mean(si)) if si else None,
+            interval_mean_s=iv_mean,
+            interval_sd_s=iv_sd,
+            interval_cv_pct=iv_cv,
+            bpm=bpm,
+            target_bpm=self.target_bpm,
+            bpm_error=bpm_err,
+            on_beat_pct=on_beat,
+            flight_time_slope_s_per_min=_slope_per_min(t, f),
+            depth_slope_mm_per_min=_slope_per_min(t, d),
+            jump_height_slope_mm_per_min=_slope_per_min(t, h),
+        )

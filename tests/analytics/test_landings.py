@@ -1,0 +1,172 @@
+"""Each landing rule on a hand-made contact sequence."""
+
+import math
+
+import pytest
+
+from analytics import AnalyticsSettings, JumpAnalyzer
+from analytics.landings import jump_height_mm, parabola_peak
+from analytics_sequences import FPS, bounce, c, hops, run, two_feet
+
+
+def test_bounces_give_one_landing_each_at_the_deepest_frame():
+    depths = hops(5)
+    got = run(two_feet(depths))
+    assert len(got) == 6
+    peaks = []
+    k = 0
+    while k < len(depths):
+        if depths[k] > 0 and (k == 0 or depths[k - 1] == 0) and k > 50:
+            j = k
+            while j < len(depths) and depths[j] > 0 and depths[j] != 35.0:
+                j += 1
+            seg = depths[k:j]
+            peaks.append(k + max(range(len(seg)), key=seg.__getitem__))
+            k = j
+        k += 1
+    assert [L.frame for _, L in got] == peaks
+    for emitted, L in got:
+        assert 1 <= emitted - L.frame <= AnalyticsSettings().max_delay_frames
+        assert L.feet == 2 and L.sides == ("left", "right")
+    assert [L.jump_index for _, L in got] == [1, 2, 3, 4, 5, 6]
+
+
+def test_flight_time_and_height_follow_the_gap():
+    got = run(two_feet(hops(3, flight_frames=36)))
+    for _, L in got:
+        # the sine's zeros are half a frame outside the loaded samples: 36 frames of flight
+        assert L.flight_time_s == pytest.approx(36 / FPS, abs=1.0 / FPS)
+        assert L.jump_height_mm == pytest.approx(jump_height_mm(L.flight_time_s))
+    # contact time is the bounce that launched the jump: 22 frames; unknown for the first
+    assert got[0][1].contact_time_s is None and got[0][1].rsi is None  # standing began with the stream
+    for _, L in got[1:]:
+        assert L.contact_time_s == pytest.approx(22 / FPS, abs=1.5 / FPS)
+        assert L.rsi == pytest.approx(L.jump_height_mm / 1000 / L.contact_time_s)
+
+
+def test_subframe_peak_time_from_parabola():
+    got = run(two_feet(hops(2)))
+    for _, L in got:
+        assert abs(L.t_s - L.frame / FPS) <= 0.5 / FPS + 1e-9
+
+
+def test_standing_still_with_noise_is_no_landing():
+    import random
+
+    rng = random.Random(1)
+    frames = [(c(-90, 0, 35 + rng.gauss(0, 2)), c(90, 0, 35 + rng.gauss(0, 2))) for _ in range(900)]
+    assert run(frames) == []
+
+
+def test_weight_shifting_is_no_landing():
+    frames = []
+    for k in range(900):
+        s = math.sin(2 * math.pi * k / 180)
+        frames.append((c(-90, 0, 35 * (1 + 0.9 * s)), c(90, 0, 35 * (1 - 0.9 * s))))
+    assert run(frames) == []
+
+
+def test_walking_is_no_landing():
+    frames = []
+    for k in range(900):
+        phase = (k % 60) / 60
+        left = 60 * math.sin(math.pi * phase * 1.1) if phase < 1 / 1.1 else 0.0
+        right = 60 * math.sin(math.pi * ((phase + 0.5) % 1) * 1.1) if ((phase + 0.5) % 1) < 1 / 1.1 else 0.0
+        frames.append(tuple(x for x in (c(-90, 0, left) if left > 1 else None, c(90, 0, right) if right > 1 else None) if x))
+    # the feet alternate, and some foot always carries weight: no flight
+    assert all(any(x.z_mm >= 8 for x in f) for f in frames)
+    assert run(frames) == []
+
+
+def test_noise_blips_in_flight_and_on_an_empty_mat_are_no_landing():
+    import random
+
+    rng = random.Random(2)
+    frames = [() for _ in range(900)]
+    for k in range(0, 900, 13):
+        frames[k] = (c(rng.uniform(-300, 300), rng.uniform(-300, 300), rng.uniform(0, 60)),)
+    assert run(frames) == []
+    # and blips in the flights of a real session add no landing and do not split the flights
+    depths = hops(4)
+    clean = two_feet(depths)
+    noisy = list(clean)
+    for k, z in enumerate(depths):
+        if z == 0 and k % 11 == 0:
+            noisy[k] = (c(250, -200, 40),)
+    assert len(run(noisy)) == len(run(clean)) == 5
+
+
+def test_a_pause_between_series():
+    depths = hops(3) + hops(3)[30:]
+    got = run(two_feet(depths))
+    assert len(got) == 8  # 4 + 4: the stand between makes no landing, the jump out of it does
+
+
+def test_a_lost_frame_inside_a_contact_is_one_landing():
+    depths = hops(4)
+    frames = two_feet(depths)
+    # drop one frame in the middle of every bounce (and one foot in another frame)
+    for k in range(1, len(depths) - 1):
+        if depths[k] > 60 and depths[k - 1] < depths[k] and depths[k + 1] > depths[k] and k % 2 == 0:
+            frames[k] = ()
+    assert len(run(frames)) == 5
+
+
+def test_a_single_foot_landing_is_a_landing_with_one_foot():
+    depths = hops(3)
+    frames = [(c(40, 0, z),) if z > 0 else () for z in depths]
+    got = run(frames)
+    assert len(got) == 4
+    assert all(L.feet == 1 and len(L.foot_ids) == 1 for _, L in got)
+
+
+def test_two_feet_touching_down_apart_count_once():
+    depths = hops(3)
+    frames = []
+    for k, z in enumerate(depths):
+        later = depths[k - 3] if k >= 3 else 0.0  # the right foot lands 3 frames (33 ms) later
+        frames.append(tuple(x for x in (c(-90, 0, z) if z > 0 else None, c(90, 0, later) if later > 0 else None) if x))
+    got = run(frames)
+    assert len(got) == 4 and all(L.feet == 2 for _, L in got)
+
+
+def test_foot_at_the_mat_edge_with_flicker():
+    depths = hops(3)
+    frames = []
+    for k, z in enumerate(depths):
+        # a foot near the frame's edge: low confidence but kept, lost every 5th frame
+        frames.append(() if z == 0 or k % 5 == 0 else (c(520, 310, z, conf=0.3),))
+    got = run(frames)
+    assert len(got) == 4
+    for _, L in got:
+        assert math.hypot(L.x_mm - 520, L.y_mm - 310) < 1.0
+
+
+def test_stepping_onto_an_empty_mat_is_no_landing():
+    frames = [()] * 300 + two_feet([min(35.0, 2.0 * k) for k in range(1, 200)])
+    assert run(frames) == []
+
+
+def test_shallow_presses_are_no_landing():
+    depths = [0.0] * 40
+    for _ in range(5):
+        depths += bounce(15.0, 20) + [0.0] * 30
+    assert run(two_feet(depths)) == []
+
+
+def test_parabola_peak():
+    assert parabola_peak(1.0, 2.0, 1.0) == (0.0, 2.0)
+    d, v = parabola_peak(0.0, 3.0, 2.0)  # y = -2x^2 + x + 3... vertex at x = 0.25
+    assert d == pytest.approx(0.25) and v == pytest.approx(3.125)
+    assert parabola_peak(1.0, 1.0, 1.0) == (0.0, 1.0)
+
+
+def test_misuse_raises():
+    a = JumpAnalyzer(FPS)
+    a.update(0, 0.0, ())
+    with pytest.raises(ValueError, match="not after"):
+        a.update(0, 0.1, ())
+    with pytest.raises(ValueError, match="fps"):
+        JumpAnalyzer(0)
+    with pytest.raises(ValueError, match="non-finite"):
+        a.update(1, 0.2, (c(float("nan"), 0, 1),))
