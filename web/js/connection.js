@@ -1,0 +1,60 @@
+// The connection indicator in each page's header: state word (the test hook
+// data-testid="connection-state" holds exactly one of connecting | connected | reconnecting |
+// closed), and a line of live figures: the server's frame rate and latency from `status`, the
+// rate of messages reaching this page, the ping round trip.
+import { fmt } from "./figures.js";
+
+/** Latency figure of a status message: {p50, p99} or a plain number, in ms. */
+function latencyText(status) {
+  const l = status && status.latency_ms;
+  if (typeof l === "number") return `latency ${fmt(l)} ms`;
+  if (l && typeof l === "object" && typeof l.p50 === "number") {
+    return `latency ${fmt(l.p50)} ms p50${typeof l.p99 === "number" ? ` / ${fmt(l.p99)} p99` : ""}`;
+  }
+  return "";
+}
+
+/**
+ * Keep a header's indicator in step with `stream`.
+ * @param {import("./stream.js").TrampolineStream} stream
+ * @param {{rateType?: string, extra?: () => string}} [options] rateType: the message type whose
+ *   arrival rate is shown (default "contacts"); extra: more text (e.g. the page's drawing fps).
+ */
+export function bindConnection(stream, { rateType = "contacts", extra = () => "" } = {}) {
+  const box = document.getElementById("conn");
+  const word = document.getElementById("connection-state");
+  const stats = document.getElementById("conn-stats");
+  let lastStatus = null;
+  let retryUntil = 0;
+
+  stream.on("status", (m) => (lastStatus = m));
+  stream.on("state", ({ state, retryInMs }) => {
+    box.dataset.state = state;
+    word.textContent = state;
+    retryUntil = state === "reconnecting" && retryInMs ? performance.now() + retryInMs : 0;
+    render();
+  });
+
+  function render() {
+    const parts = [];
+    if (stream.state === "connected") {
+      if (lastStatus && typeof lastStatus.fps === "number") parts.push(`${fmt(lastStatus.fps)} fps`);
+      const rate = stream.rates[rateType];
+      if (rate !== undefined) parts.push(`${rate} ${rateType}/s`);
+      const lat = latencyText(lastStatus);
+      if (lat) parts.push(lat);
+      if (stream.rttMs !== null) parts.push(`rtt ${fmt(stream.rttMs)} ms`);
+      const source = lastStatus && lastStatus.source;
+      if (source && source.state && source.state !== "running") {
+        parts.push(`camera ${source.state}${source.error ? `: ${source.error}` : ""}`);
+      }
+      const more = extra();
+      if (more) parts.push(more);
+    } else if (retryUntil) {
+      parts.push(`retry in ${Math.max(0, (retryUntil - performance.now()) / 1000).toFixed(1)} s`);
+    }
+    stats.textContent = parts.join(" · ");
+  }
+  setInterval(render, 500);
+  return { get lastStatus() { return lastStatus; } };
+}

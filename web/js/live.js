@@ -1,0 +1,246 @@
+// The live page: the mat, the jump counter, the depth gauge, session controls and live charts,
+// all fed by one TrampolineStream.
+import { TrampolineStream } from "./stream.js";
+import { bindConnection } from "./connection.js";
+import { api, ApiError, sessionId, setToken } from "./api.js";
+import { MatView, matRadiusFrom, DEFAULT_MAT_RADIUS_MM } from "./mat.js";
+import { RollingChart } from "./charts.js";
+import { renderFigures, fmt, fmtDuration, pick } from "./figures.js";
+
+const $ = (id) => document.getElementById(id);
+
+// Depth gauge full scale: a hard landing presses a mat some 100-150 mm.
+const GAUGE_FULL_MM = 160;
+// Intervals used for the page's own jumps-per-minute estimate when no session figure gives one.
+const RATE_INTERVALS = 6;
+
+const stream = new TrampolineStream({ contactsHz: 30 });
+const mat = new MatView($("mat"), { radiusMm: DEFAULT_MAT_RADIUS_MM });
+const charts = {
+  jpm: new RollingChart($("chart-jpm"), { label: "jumps/min", colour: "#3ccf6e", emptyText: "after the third landing" }),
+  height: new RollingChart($("chart-height"), { label: "height", unit: "mm", colour: "#ffb020", emptyText: "one point per landing" }),
+  intensity: new RollingChart($("chart-intensity"), {
+    label: "intensity",
+    colour: "#ff5a5a",
+    emptyText: "The session's intensity score, once a session is running.",
+  }),
+};
+
+const state = {
+  session: null, // {id, user, targetBpm, startedAt} while a session is open
+  jumpCount: 0,
+  landingTimes: [], // stream t_s of recent landings, for the page's own rate
+  lastFigures: null,
+};
+
+let drawFrames = 0;
+let drawFps = 0;
+setInterval(() => ((drawFps = drawFrames), (drawFrames = 0)), 1000);
+bindConnection(stream, { extra: () => `draw ${drawFps} fps` });
+
+// ---- stream -> page -------------------------------------------------------------------------
+
+stream.on("hello", (m) => {
+  $("device-id").textContent = m.device_id ? `· ${m.device_id}` : "";
+  const r = matRadiusFrom(m);
+  if (r) mat.radiusMm = r;
+  updateAxesNote();
+  // The hello carries the session open on the server right now (null when none).
+  applySession(m.session ? { state: "open", ...m.session } : null);
+});
+
+stream.on("status", (m) => {
+  const r = matRadiusFrom(m);
+  if (r && r !== mat.radiusMm) {
+    mat.radiusMm = r;
+    updateAxesNote();
+  }
+});
+
+stream.on("contacts", (m) => {
+  mat.setFeet(m.feet);
+  const depths = (m.feet || []).filter((f) => f.in_contact && typeof f.z_mm === "number").map((f) => f.z_mm);
+  setGauge(depths.length ? Math.max(...depths) : 0);
+});
+
+stream.on("landing", (m) => {
+  mat.addLanding(m);
+  // Count landings of the open session only (a landing of a session another tablet just stopped may still arrive).
+  if (!state.session || m.session_id === undefined || m.session_id === null || m.session_id === state.session.id) {
+    const index = Number.isInteger(m.index) ? m.index : null;
+    state.jumpCount = state.session && index !== null ? Math.max(state.jumpCount + 1, index) : state.jumpCount + 1;
+    renderCount();
+  }
+  trackRate(m.t_s);
+  $("last-height").textContent = fmt(m.jump_height_mm, 0);
+  $("peak-depth").textContent = `${fmt(m.depth_mm, 0)} mm`;
+  setPeak(m.depth_mm);
+  charts.height.push(m.jump_height_mm);
+  const rate = currentRate();
+  if (rate !== null) {
+    $("jpm").textContent = fmt(rate, 0);
+    charts.jpm.push(rate);
+  }
+});
+
+stream.on("session", (m) => applySession(m));
+
+// ---- session state ----------------------------------------------------------------------------
+
+function isOpen(m) {
+  return m && (m.state === undefined || m.state === "open" || m.state === "running");
+}
+
+/** Show a session message (or null): open -> counters follow it; closed -> keep its last figures. */
+function applySession(m) {
+  const id = sessionId(m);
+  if (m && isOpen(m)) {
+    if (!state.session || state.session.id !== id) {
+      state.session = { id, user: m.user, targetBpm: m.target_bpm ?? null, startedAt: m.started_at };
+      state.jumpCount = 0;
+      state.landingTimes = [];
+    }
+    const figures = m.figures || {};
+    const count = pick(figures, "jump_count");
+    // The server's count is the truth; between two session messages our own landings run ahead.
+    if (typeof count === "number") state.jumpCount = Math.max(count, state.jumpCount);
+    showFigures(figures);
+    const intensity = pick(figures, "intensity", "intensity_score");
+    if (typeof intensity === "number") charts.intensity.push(intensity);
+    const rolling = pick(figures, "jumps_per_minute_rolling", "rolling_jumps_per_minute");
+    if (typeof rolling === "number") $("jpm").textContent = fmt(rolling, 0);
+  } else if (m && state.session && (id === null || id === state.session.id)) {
+    // The open session was stopped (here or elsewhere): keep its final figures in view.
+    showFigures(m.figures || state.lastFigures || {});
+    $("session-message").textContent = `Session ${state.session.id} of ${state.session.user || "?"} stopped.`;
+    state.session = null;
+    state.jumpCount = 0;
+  } else if (!m) {
+    state.session = null;
+  }
+  renderSession();
+  renderCount();
+}
+
+function showFigures(figures) {
+  state.lastFigures = figures;
+  renderFigures($("figures"), figures);
+  $("figures-empty").hidden = Object.keys(figures).length > 0;
+}
+
+function renderCount() {
+  $("jump-count").textContent = String(state.jumpCount);
+  $("count-label").textContent = state.session ? `jumps · ${state.session.user || "session " + state.session.id}` : "jumps (no session)";
+}
+
+function renderSession() {
+  const open = Boolean(state.session);
+  $("session-start").disabled = open;
+  $("session-stop").disabled = !open;
+  for (const el of $("session-form").querySelectorAll("input:not(#token)")) el.disabled = open;
+  const s = state.session;
+  $("session-info").textContent = open
+    ? `Session ${s.id}: ${s.user || "?"}${s.targetBpm ? `, target ${s.targetBpm} BPM` : ""}${s.startedAt ? `, since ${new Date(s.startedAt).toLocaleTimeString()}` : ""}`
+    : "No session open: contacts stream, landings are not stored.";
+}
+
+// ---- controls ---------------------------------------------------------------------------------
+
+$("session-form").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  const body = { user: $("user").value.trim(), weight_kg: Number($("weight").value) };
+  if ($("target-bpm").value) body.target_bpm = Number($("target-bpm").value);
+  await act(async () => {
+    const created = await api("/api/sessions", { method: "POST", body });
+    const id = sessionId(created);
+    applySession({ state: "open", ...created, session_id: id, target_bpm: created.target_bpm ?? body.target_bpm });
+    say(`Session ${id} started for ${body.user}.`);
+  });
+});
+
+$("session-stop").addEventListener("click", async () => {
+  if (!state.session) return;
+  const id = state.session.id;
+  await act(async () => {
+    const stopped = await api(`/api/sessions/${id}/stop`, { method: "POST" });
+    applySession({ ...(stopped || {}), session_id: id, state: "closed" });
+    say(`Session ${id} stopped: ${state.lastFigures && state.lastFigures.jump_count !== undefined ? state.lastFigures.jump_count + " jumps, " : ""}see History.`);
+  });
+});
+
+/** Run a REST action with the buttons held, showing the server's error message if it fails. */
+async function act(fn) {
+  const token = $("token").value.trim();
+  if (token) setToken(token);
+  $("session-start").disabled = $("session-stop").disabled = true;
+  try {
+    await fn();
+  } catch (err) {
+    if (err instanceof ApiError && (err.status === 401 || err.status === 403)) {
+      $("token-label").hidden = false;
+      say("This server needs its access token (printed when it first started): type it and try again.", true);
+    } else {
+      say(err.message, true);
+    }
+  } finally {
+    renderSession();
+  }
+}
+
+function say(text, isError = false) {
+  const el = $("session-message");
+  el.textContent = text;
+  el.classList.toggle("error", isError);
+}
+
+// ---- gauges and rates -------------------------------------------------------------------------
+
+function setGauge(depthMm) {
+  const frac = Math.max(0, Math.min(1, depthMm / GAUGE_FULL_MM));
+  $("gauge-fill").style.height = `${(frac * 100).toFixed(1)}%`;
+  $("depth").textContent = fmt(depthMm, 0);
+}
+
+function setPeak(depthMm) {
+  if (typeof depthMm !== "number") return;
+  const peak = $("gauge-peak");
+  peak.style.top = `calc(${(Math.min(1, depthMm / GAUGE_FULL_MM) * 100).toFixed(1)}% - 3px)`;
+  peak.style.opacity = "1";
+}
+
+function trackRate(tS) {
+  if (typeof tS !== "number") return;
+  const times = state.landingTimes;
+  if (times.length && tS < times[times.length - 1]) times.length = 0; // the stream clock restarted
+  times.push(tS);
+  if (times.length > RATE_INTERVALS + 1) times.shift();
+}
+
+/** Jumps per minute now: the session's rolling figure when it has one, else 60 / median recent interval. */
+function currentRate() {
+  const rolling = pick(state.session ? state.lastFigures : null, "jumps_per_minute_rolling", "rolling_jumps_per_minute");
+  if (typeof rolling === "number") return rolling;
+  const t = state.landingTimes;
+  if (t.length < 3) return null;
+  const intervals = t.slice(1).map((v, i) => v - t[i]).sort((a, b) => a - b);
+  const median = intervals[Math.floor(intervals.length / 2)];
+  return median > 0 ? 60 / median : null;
+}
+
+function updateAxesNote() {
+  $("mat-radius").textContent = fmt(mat.radiusMm, 0);
+}
+
+function frame() {
+  mat.draw();
+  drawFrames += 1;
+  requestAnimationFrame(frame);
+}
+
+renderSession();
+renderCount();
+updateAxesNote();
+requestAnimationFrame(frame);
+stream.start();
+// For the browser tests and for poking at the stream from the console.
+window.trampoline = { stream, state };
