@@ -1,0 +1,332 @@
+"""Trampoline -> subscriber on loopback: Zenoh against WebSocket, 1, 10 and 30 devices at 90 Hz.
+
+A "fleet" process plays N trampolines without rendering: each device is one MessageBus fed
+``contacts`` messages (built by server.messages, as the live loop does) at 90 Hz, each with its
+own ZenohLink (its own Zenoh session) or served by the server's own WebSocketHub at
+/ws/<device>. This process subscribes (one Zenoh subscriber on ``trampoline/*/contacts``, or one
+WebSocket client per device) and measures, over the same run:
+
+- latency: ``capture_ns`` (time.monotonic_ns() when the message was made, system-wide clock)
+  to arrival here, median and p99;
+- throughput: messages delivered per second against the N x 90 sent, and lost messages;
+- the fleet process's CPU (user + system, % of one core) while it publishes.
+
+    .venv/bin/python bench/zenoh.py [--seconds 5] [--devices 1 10 30] [--hz 90]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+# This file is called zenoh.py: keep its folder off the path, or `import zenoh` would import it.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+sys.path.insert(0, str(REPO))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def device_ids(n: int) -> list[str]:
+    return [f"bench-{i:02d}" for i in range(n)]
+
+
+# -- the fleet (child process) ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Foot:
+    id: int
+    side: str
+    x_mm: float
+    y_mm: float
+    z_mm: float
+    in_contact: bool
+
+
+async def _drive(buses, hz: float, seconds: float) -> None:
+    """Publish a contacts message per device every 1/hz s, devices staggered over the period."""
+    from server.messages import contacts_message
+
+    period = 1.0 / hz
+    loop = asyncio.get_running_loop()
+    start = loop.time() + 0.05
+
+    async def one(i: int, bus) -> None:
+        frame = 0
+        t0 = start + i * period / len(buses)
+        while frame * period < seconds:
+            delay = t0 + frame * period - loop.time()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            z = 40.0 + 30.0 * ((frame % 30) / 30.0)
+            feet = (_Foot(1, "left", -80.0, 10.0, z, True), _Foot(2, "right", 80.0, 12.0, z, True))
+            bus.publish(contacts_message(frame, frame * period, feet, time.monotonic_ns()))
+            frame += 1
+
+    await asyncio.gather(*(one(i, bus) for i, bus in enumerate(buses)))
+
+
+async def _fleet_zenoh(n: int, endpoint: str, hz: float, seconds: float, ready: Path) -> None:
+    from server.bus import MessageBus
+    from server.settings import ZenohSettings
+    from server.zenoh_link import ZenohLink
+
+    settings = ZenohSettings(mode="peer", connect=(endpoint,), listen=("tcp/127.0.0.1:0",), multicast_scouting=False)
+    buses = [MessageBus() for _ in range(n)]
+    links = [ZenohLink(settings, d, bus, None) for d, bus in zip(device_ids(n), buses, strict=True)]
+    for link in links:
+        await link.start()
+    try:
+        for link in links:
+            if not await link.wait_ready(20.0):
+                raise SystemExit(f"fleet: {link.device_id} not ready: {link.status()}")
+        # Wait until the measurer's subscriber matches every publisher (bounded).
+        deadline = time.monotonic() + 20.0
+        while not all(link._publishers["contacts"].matching_status.matching for link in links):
+            if time.monotonic() > deadline:
+                raise SystemExit("fleet: subscriber never matched")
+            await asyncio.sleep(0.05)
+        ready.write_text("ready")
+        await _drive(buses, hz, seconds)
+        await asyncio.sleep(0.5)  # let the last messages leave
+    finally:
+        for link in links:
+            await link.close()
+
+
+async def _fleet_ws(n: int, port: int, hz: float, seconds: float, ready: Path) -> None:
+    import uvicorn
+    from starlette.applications import Starlette
+    from starlette.routing import WebSocketRoute
+
+    from server.bus import MessageBus
+    from server.settings import ServerSettings
+    from server.ws import WebSocketHub
+
+    ids = device_ids(n)
+    buses = {d: MessageBus() for d in ids}
+    hubs = {d: WebSocketHub(buses[d], ServerSettings(), lambda d=d: {"type": "hello", "device_id": d}) for d in ids}
+    async def ws(websocket) -> None:
+        await hubs[websocket.path_params["device"]].handle(websocket)
+
+    app = Starlette(routes=[WebSocketRoute("/ws/{device}", ws)])
+
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", lifespan="off"))
+    serving = asyncio.create_task(server.serve())
+    try:
+        deadline = time.monotonic() + 30.0
+        while sum(h.clients for h in hubs.values()) < n:
+            if time.monotonic() > deadline or serving.done():
+                raise SystemExit("fleet: WebSocket clients never connected")
+            await asyncio.sleep(0.05)
+        ready.write_text("ready")
+        await _drive(list(buses.values()), hz, seconds)
+        await asyncio.sleep(0.5)
+    finally:
+        server.should_exit = True
+        await asyncio.wait_for(serving, 10.0)
+
+
+def fleet_main(args: argparse.Namespace) -> int:
+    ready = Path(args.ready)
+    if args.transport == "zenoh":
+        asyncio.run(_fleet_zenoh(args.fleet, args.endpoint, args.hz, args.seconds, ready))
+    else:
+        asyncio.run(_fleet_ws(args.fleet, args.port, args.hz, args.seconds, ready))
+    return 0
+
+
+# -- the measurer (this process) ----------------------------------------------------------
+
+
+def _cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _spawn_fleet(transport: str, n: int, hz: float, seconds: float, tmp: Path, **kw) -> tuple[subprocess.Popen, Path]:
+    ready = tmp / f"ready-{transport}-{n}"
+    ready.unlink(missing_ok=True)
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--fleet", str(n), "--transport", transport,
+           "--hz", str(hz), "--seconds", str(seconds), "--ready", str(ready)]
+    if transport == "zenoh":
+        cmd += ["--endpoint", kw["endpoint"]]
+    else:
+        cmd += ["--port", str(kw["port"])]
+    return subprocess.Popen(cmd, cwd=REPO), ready
+
+
+def _wait_file(path: Path, proc: subprocess.Popen, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not path.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"fleet did not get ready (exit code {proc.poll()})")
+        time.sleep(0.02)
+
+
+def _summary(arrivals: list[tuple[int, bytes]], n: int, hz: float, seconds: float, cpu_s: float) -> dict:
+    latencies = [(recv_ns - json.loads(payload)["capture_ns"]) / 1e6 for recv_ns, payload in arrivals]
+    latencies.sort()
+    sent = n * int(round(seconds * hz))
+    got = len(arrivals)
+    return {
+        "devices": n,
+        "sent": sent,
+        "delivered": got,
+        "lost": max(0, sent - got),
+        "rate_msg_s": got / seconds,
+        "p50_ms": statistics.median(latencies) if latencies else float("nan"),
+        "p99_ms": latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))] if latencies else float("nan"),
+        "max_ms": latencies[-1] if latencies else float("nan"),
+        "fleet_cpu_pct": 100.0 * cpu_s / seconds,
+    }
+
+
+def measure_zenoh(n: int, hz: float, seconds: float, tmp: Path) -> dict:
+    import zenoh
+
+    from server.zenoh_config import build_config
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    arrivals: list[tuple[int, bytes]] = []
+    lock = threading.Lock()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        # Timestamp first; decoding waits until the run is over.
+        now = time.monotonic_ns()
+        with lock:
+            arrivals.append((now, sample.payload.to_bytes()))
+
+    with zenoh.open(build_config(mode="peer", listen=[endpoint], multicast_scouting=False)) as session:
+        session.declare_subscriber("trampoline/*/contacts", on_sample)
+        proc, ready = _spawn_fleet("zenoh", n, hz, seconds, tmp, endpoint=endpoint)
+        try:
+            _wait_file(ready, proc, 60.0)
+            cpu0 = _cpu_s(proc.pid)
+            time.sleep(seconds + 0.05)
+            cpu1 = _cpu_s(proc.pid)
+            proc.wait(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        with lock:
+            got = list(arrivals)
+    return _summary(got, n, hz, seconds, cpu1 - cpu0)
+
+
+async def _ws_clients(n: int, port: int, arrivals: list, stop: asyncio.Event) -> None:
+    import websockets
+
+    async def connect(device: str):
+        for _ in range(200):  # uvicorn may still be starting (bounded: ~20 s)
+            try:
+                return await websockets.connect(f"ws://127.0.0.1:{port}/ws/{device}", open_timeout=20, max_queue=None)
+            except OSError:
+                await asyncio.sleep(0.1)
+        raise RuntimeError(f"cannot connect to the WebSocket fleet for {device}")
+
+    async def one(device: str) -> None:
+        async with await connect(device) as ws:
+            await ws.send(json.dumps({"type": "subscribe", "types": ["contacts"]}))
+            while not stop.is_set():
+                try:
+                    text = await asyncio.wait_for(ws.recv(), 0.5)
+                except TimeoutError:
+                    continue
+                except websockets.ConnectionClosed:
+                    return
+                now = time.monotonic_ns()
+                if '"type":"contacts"' in text:
+                    arrivals.append((now, text.encode()))
+
+    await asyncio.gather(*(one(d) for d in device_ids(n)))
+
+
+def measure_ws(n: int, hz: float, seconds: float, tmp: Path) -> dict:
+    port = free_port()
+    proc, ready = _spawn_fleet("ws", n, hz, seconds, tmp, port=port)
+    arrivals: list[tuple[int, bytes]] = []
+
+    async def main() -> float:
+        stop = asyncio.Event()
+        clients = asyncio.create_task(_ws_clients(n, port, arrivals, stop))
+        deadline = time.monotonic() + 60.0
+        while not ready.exists():
+            if proc.poll() is not None or time.monotonic() > deadline or clients.done():
+                if clients.done() and clients.exception():
+                    raise clients.exception()
+                raise RuntimeError(f"WebSocket fleet did not get ready (exit code {proc.poll()})")
+            await asyncio.sleep(0.02)
+        cpu0 = _cpu_s(proc.pid)
+        await asyncio.sleep(seconds + 0.05)
+        cpu1 = _cpu_s(proc.pid)
+        await asyncio.sleep(0.3)
+        stop.set()
+        await asyncio.wait_for(clients, 10.0)
+        return cpu1 - cpu0
+
+    try:
+        cpu = asyncio.run(main())
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return _summary(arrivals, n, hz, seconds, cpu)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=5.0, help="measured seconds per run (default 5)")
+    parser.add_argument("--hz", type=float, default=90.0)
+    parser.add_argument("--devices", type=int, nargs="+", default=[1, 10, 30])
+    parser.add_argument("--fleet", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--transport", choices=("zenoh", "ws"), help=argparse.SUPPRESS)
+    parser.add_argument("--endpoint", help=argparse.SUPPRESS)
+    parser.add_argument("--port", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--ready", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.fleet:
+        return fleet_main(args)
+
+    import tempfile
+
+    print(f"# trampoline -> subscriber on loopback, {args.hz:g} Hz per device, {args.seconds:g} s per run, "
+          f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}")
+    header = (f"{'devices':>7} {'transport':>9} {'sent':>6} {'lost':>5} {'msg/s':>8} "
+              f"{'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'fleet CPU%':>10}")
+    print(header)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.devices:
+            z = measure_zenoh(n, args.hz, args.seconds, Path(tmp))
+            w = measure_ws(n, args.hz, args.seconds, Path(tmp))
+            for name, r in (("zenoh", z), ("websocket", w)):
+                print(f"{n:>7} {name:>9} {r['sent']:>6} {r['lost']:>5} {r['rate_msg_s']:>8.0f} "
+                      f"{r['p50_ms']:>7.2f} {r['p99_ms']:>7.2f} {r['max_ms']:>7.2f} {r['fleet_cpu_pct']:>10.0f}",
+                      flush=True)
+            rows.append((n, z, w))
+    print("\n# ratios zenoh / websocket (below 1: Zenoh is faster or cheaper)")
+    for n, z, w in rows:
+        print(f"{n:>3} devices: p50 {z['p50_ms'] / w['p50_ms']:.2f}, p99 {z['p99_ms'] / w['p99_ms']:.2f}, "
+              f"fleet CPU {z['fleet_cpu_pct'] / max(w['fleet_cpu_pct'], 1e-9):.2f}, "
+              f"delivered {z['delivered'] / max(w['delivered'], 1):.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
