@@ -13,8 +13,8 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
-# Names analytics' SessionFigures may give the overall rate, most specific first.
-_RATE_KEYS = ("jumps_per_minute", "jpm", "jumps_per_minute_overall", "rate_jpm")
+# analytics.SessionFigures: the rolling rate (what a coach watches), else the overall one.
+_RATE_KEYS = ("jumps_per_min_rolling", "jumps_per_min", "jumps_per_minute")
 
 
 @dataclass

@@ -11,7 +11,7 @@ from server.class_view.roster import ClassRoster
 
 def session(sid, user="Ada", jumps=0, rate=None, state="open"):
     return {"type": "session", "session_id": sid, "state": state, "user": user, "landing_count": jumps,
-            "started_at": "2026-12-13T18:00:00Z", "figures": {"jump_count": jumps, "jumps_per_minute": rate}}
+            "started_at": "2026-12-13T18:00:00Z", "figures": {"jump_count": jumps, "jumps_per_min_rolling": rate}}
 
 
 def landing(sid, index):

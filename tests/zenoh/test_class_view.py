@@ -73,7 +73,7 @@ def test_class_view_aggregates_links_and_sees_one_leave(class_view):
                     for name, bus in buses.items():
                         bus.publish({"type": "status", "fps": 90.0, "device": name})
                     buses["t-a"].publish({"type": "session", "session_id": 4, "state": "open", "user": "Ada",
-                                          "figures": {"jump_count": 1, "jumps_per_minute": 30.0}})
+                                          "figures": {"jump_count": 1, "jumps_per_min_rolling": 30.0}})
                     buses["t-a"].publish({"type": "landing", "session_id": 4, "index": 2, "t_s": 2.0, "frame": 180})
                     await asyncio.sleep(0.1)
 
