@@ -218,8 +218,9 @@ class StreamBuilder:
                 end = l0 + tc
                 self.feet[s].append(_Interval(l0, end if not last else end, bounce, fx, jy))
             self.jumps_truth.append(_Jump(td, td + tc / 2, jx, jy, len(sides), tf, contact_before))
-            contact_before = tc
-            takeoff = td + tc
+            # the body leaves the mat with its last foot
+            contact_before = tc + max(lag.values())
+            takeoff = td + contact_before
         self.t = takeoff
         self.cx, self.cy = float(np.clip(self.cx, -250, 250)), float(np.clip(self.cy, -250, 250))
         self._on_mat = True
@@ -287,9 +288,13 @@ class StreamBuilder:
             k1 = min(max(k1, k0), n_frames - 1)
             seg = body[k0 : k1 + 1]
             kp = k0 + int(np.argmax(seg))
+            # the continuous instant of maximum deflection, on a fine grid around the sampled one
+            fine = np.linspace((kp - 1) / self.fps, (kp + 1) / self.fps, 201)
+            depth = [max((got[0] for side in ("left", "right") if (got := self._foot_at(side, t))), default=0.0) for t in fine]
+            t_peak = float(fine[int(np.argmax(depth))])
             truth.append(
                 TruthLanding(
-                    kp, j.peak, j.x, j.y, float(body[kp]), j.feet, j.flight, j.contact, 1000.0 * G * j.flight**2 / 8
+                    kp, t_peak, j.x, j.y, float(body[kp]), j.feet, j.flight, j.contact, 1000.0 * G * j.flight**2 / 8
                 )
             )
         return Stream(self.fps, tuple(frames), tuple(truth))

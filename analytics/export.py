@@ -1,0 +1,59 @@
+"""Landings as table rows: the column order of `trampoline analyze`'s landings.csv, shared by
+the REST export so that both files read the same."""
+
+from __future__ import annotations
+
+from analytics.events import Landing
+
+# The first six are the outside contract (docs/analytics.md); further columns may be added at the end.
+LANDING_COLUMNS = (
+    "frame",
+    "t_s",
+    "x_mm",
+    "y_mm",
+    "depth_mm",
+    "feet",
+    "jump_index",
+    "t_peak_s",
+    "contact_time_s",
+    "flight_time_s",
+    "jump_height_mm",
+    "rsi",
+    "foot_ids",
+    "sides",
+    "left_depth_mm",
+    "right_depth_mm",
+    "touchdown_t_s",
+    "emitted_frame",
+)
+
+
+def _num(value: float | None, digits: int) -> str:
+    return "" if value is None else f"{value:.{digits}f}"
+
+
+def landing_row(landing: Landing, t_s: float) -> list[str]:
+    """One landings.csv row. ``t_s`` is the time of ``landing.frame`` on the file's clock (the
+    contract's frame / fps for a video); the sub-frame peak time goes to ``t_peak_s``. Empty
+    cells where a value is unknown; foot ids and sides space-separated, left first."""
+    L = landing
+    return [
+        str(L.frame),
+        _num(t_s, 4),
+        _num(L.x_mm, 1),
+        _num(L.y_mm, 1),
+        _num(L.depth_mm, 1),
+        str(L.feet),
+        str(L.jump_index),
+        _num(L.t_s, 4),
+        _num(L.contact_time_s, 4),
+        _num(L.flight_time_s, 4),
+        _num(L.jump_height_mm, 1),
+        _num(L.rsi, 3),
+        " ".join(str(i) for i in L.foot_ids),
+        " ".join(s or "unknown" for s in L.sides),
+        _num(L.left_depth_mm, 1),
+        _num(L.right_depth_mm, 1),
+        _num(L.touchdown_t_s, 4),
+        "" if L.emitted_frame is None else str(L.emitted_frame),
+    ]

@@ -1,0 +1,152 @@
+"""`trampoline analyze VIDEO --camera camera.json --correction correction.json -o landings.csv [--json summary.json]`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DESCRIPTION = """\
+Run the estimator and the jump analytics (the same code as the live server) over every frame of
+a video and write landings.csv: header frame,t_s,x_mm,y_mm,depth_mm,feet then jump_index,
+t_peak_s (sub-frame time of the peak), contact_time_s, flight_time_s, jump_height_mm, rsi,
+foot_ids, sides, left_depth_mm, right_depth_mm, touchdown_t_s, emitted_frame. One row per
+landing; frame is the index in the video (first = 0), t_s = frame / fps. With --json, the
+session figures (docs/analytics.md) go to a JSON file. The fps is the video's own unless --fps
+is given. Thresholds come from the [analytics] section of --config (defaults otherwise).
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "analyze", help="landings and session figures from a jump video",
+        description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("video", metavar="VIDEO", type=Path, help="video file (.avi, .mkv, .mp4)")
+    p.add_argument("--camera", metavar="camera.json", type=Path, required=True, help="camera file")
+    p.add_argument("--correction", metavar="correction.json", type=Path, required=True, help="correction file")
+    p.add_argument("-o", "--output", metavar="landings.csv", type=Path, required=True, help="CSV file to write")
+    p.add_argument("--json", metavar="summary.json", type=Path, help="write the session figures here")
+    p.add_argument("--fps", type=float, help="frame rate (default: the video's)")
+    p.add_argument("--foot-size-mm", type=float, help="the user's foot length (default: the correction's contact size)")
+    p.add_argument("--weight-kg", type=float, help="the user's weight, for energy in kcal")
+    p.add_argument("--target-bpm", type=float, help="target landings per minute, for the rhythm figures")
+    p.add_argument("--config", metavar="trampoline.toml", type=Path, help="config file whose [analytics] section sets thresholds")
+    p.set_defaults(func=run)
+
+
+def _positive(value: float | None, flag: str) -> float | None:
+    import math
+
+    from trampoline.errors import InputError
+
+    if value is not None and (not math.isfinite(value) or value <= 0):
+        raise InputError(f"{flag}: must be a finite number > 0, got {value}")
+    return value
+
+
+def load_analytics_settings(path: Path | None):
+    """The [analytics] section of a TOML config file as AnalyticsSettings (defaults without a file)."""
+    import tomllib
+
+    from analytics import AnalyticsSettings
+    from trampoline.errors import InputError
+
+    if path is None:
+        return AnalyticsSettings()
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"{path}: not a readable TOML file ({exc})") from None
+    section = data.get("analytics", {})
+    if not isinstance(section, dict):
+        raise InputError(f"{path}: [analytics] is not a table")
+    try:
+        return AnalyticsSettings.from_mapping(section)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{path}: {exc}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    import csv
+    import math
+    import os
+
+    import cv2
+
+    from analytics import JumpAnalyzer, SessionTracker
+    from analytics.export import LANDING_COLUMNS, landing_row
+    from trampoline.calibration_files import load_camera, load_correction
+    from trampoline.commands.estimate import build_estimator, check_camera_matches
+    from trampoline.errors import InputError
+    from trampoline.json_file import write_json_atomic
+    from trampoline.progress import ProgressBar
+
+    for flag in ("fps", "foot_size_mm", "weight_kg", "target_bpm"):
+        _positive(getattr(args, flag), "--" + flag.replace("_", "-"))
+    settings = load_analytics_settings(args.config)
+    camera = load_camera(args.camera)
+    correction = load_correction(args.correction)
+    if not args.video.is_file():
+        raise InputError(f"{args.video}: no such video file")
+    for out in (args.output, args.json):
+        if out is not None and not out.parent.is_dir():
+            raise InputError(f"{out}: folder {out.parent} does not exist")
+    cap = cv2.VideoCapture(str(args.video))
+    try:
+        ok, first = cap.read()
+        if not cap.isOpened() or not ok or first is None:
+            raise InputError(f"{args.video}: not a video this machine can decode")
+        fps = args.fps or cap.get(cv2.CAP_PROP_FPS)
+        if not fps or not math.isfinite(fps) or fps <= 0:
+            raise InputError(f"{args.video}: the video states no frame rate; give --fps")
+        if first.ndim != 3 or first.shape[2] != 3:
+            raise InputError(f"{args.video}: frames are not 3-channel colour images")
+        check_camera_matches(camera, args.camera, (first.shape[1], first.shape[0]))
+        estimator = build_estimator(camera, correction, args.foot_size_mm)
+        analyzer = JumpAnalyzer(fps, settings)
+        tracker = SessionTracker(args.weight_kg, args.target_bpm, start_t_s=0.0, settings=settings)
+        total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        bar = ProgressBar(total, "analyze")
+        tmp = args.output.with_name(f".{args.output.name}.part")
+        frames = 0
+        try:
+            with tmp.open("w", newline="", encoding="utf-8") as handle:
+                writer = csv.writer(handle, lineterminator="\n")
+                writer.writerow(LANDING_COLUMNS)
+                image = first
+                while image is not None:
+                    t_s = frames / fps
+                    if image.shape != first.shape:
+                        raise InputError(f"{args.video}: frame {frames} is {image.shape[1]}x{image.shape[0]}, not like frame 0")
+                    contacts = estimator.process(image).contacts
+                    for landing in analyzer.update(frames, t_s, contacts).landings:
+                        tracker.add(landing)
+                        writer.writerow(landing_row(landing, landing.frame / fps))
+                    frames += 1
+                    bar.update(frames)
+                    ok, image = cap.read()
+                    if not ok:
+                        image = None
+            os.replace(tmp, args.output)
+        finally:
+            bar.close()
+            tmp.unlink(missing_ok=True)
+    finally:
+        cap.release()
+    figures = tracker.figures(frames / fps)
+    if args.json is not None:
+        write_json_atomic(
+            args.json,
+            {
+                "video": str(args.video),
+                "fps": fps,
+                "frames": frames,
+                "figures": figures.to_dict(),
+                "landings": [x.to_dict() for x in tracker.landings],
+                "settings": settings.to_dict(),
+            },
+        )
+    print(f"{frames} frames, {figures.jump_count} landings -> {args.output}")
+    return 0
