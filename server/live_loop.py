@@ -220,6 +220,8 @@ class FrameProcessor:
         # Owned by the processing thread only:
         self._active: SessionRequest | None = None
         self._estimator: FrameEstimator | None = None
+        self._estimator_base: FrameEstimator | None = None
+        self._foot_size_mm = default_foot_size_mm
         self._analyzer: Any = None
         self._tracker: Any = None
         self._t0_s: float | None = None
@@ -229,6 +231,11 @@ class FrameProcessor:
     def set_session(self, record: SessionRecord | None) -> None:
         """Start (record) or end (None) the live session from the next frame on."""
         self._request = SessionRequest(record)
+
+    def set_estimator(self, estimator: FrameEstimator) -> None:
+        """Use a new estimator (new calibration) from the next frame on, keeping the session."""
+        self.base_estimator = estimator
+        self.estimator_error = None
 
     def start(self) -> None:
         self._thread.start()
@@ -270,10 +277,15 @@ class FrameProcessor:
         self._tracker = (
             self.tracker_factory(record) if record is not None and self.tracker_factory else None
         )
-        foot = record.foot_size_mm if record is not None else self.default_foot_size_mm
-        self._estimator = None
-        if self.base_estimator is not None:
-            self._estimator = self.base_estimator.with_contact_size(foot)
+        self._foot_size_mm = record.foot_size_mm if record is not None else self.default_foot_size_mm
+        self._estimator_base = None  # rebuilt below for this foot size
+
+    def _current_estimator(self) -> FrameEstimator | None:
+        base = self.base_estimator
+        if base is not self._estimator_base:
+            self._estimator_base = base
+            self._estimator = None if base is None else base.with_contact_size(self._foot_size_mm)
+        return self._estimator
 
     def _process(self, frame: Frame) -> None:
         start = time.monotonic_ns()
@@ -284,8 +296,9 @@ class FrameProcessor:
         assert self._t0_s is not None
         t_s = frame.t_s - self._t0_s
         contacts: tuple[Any, ...] = ()
-        if self._estimator is not None:
-            estimate = self._estimator.process(frame.image)
+        estimator = self._current_estimator()
+        if estimator is not None:
+            estimate = estimator.process(frame.image)
             after_estimate = time.monotonic_ns()
             self.timings.add_ns("estimate", after_estimate - start)
             for stage, ns in estimate.stage_ns.items():

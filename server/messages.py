@@ -119,12 +119,12 @@ class _ClientMessage(BaseModel):
 
 class Subscribe(_ClientMessage):
     type: Literal["subscribe"]
-    types: tuple[StreamType, ...] = Field(max_length=16)
+    types: list[StreamType] = Field(max_length=16)
 
 
 class Unsubscribe(_ClientMessage):
     type: Literal["unsubscribe"]
-    types: tuple[StreamType, ...] = Field(max_length=16)
+    types: list[StreamType] = Field(max_length=16)
 
 
 class SetRate(_ClientMessage):

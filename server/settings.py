@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG_FILE = REPO_ROOT / "config" / "trampoline.toml"
@@ -73,8 +73,19 @@ class EstimatorSettings(_Section):
 
 
 class AnalyticsSettings(BaseModel):
-    # Owned by the analytics part: keyword options of analytics.JumpAnalyzer, checked by it.
+    # Owned by the analytics part: the fields of analytics.AnalyticsSettings, checked by it.
     model_config = ConfigDict(extra="allow", frozen=True)
+
+    @model_validator(mode="after")
+    def _checked_by_analytics(self) -> AnalyticsSettings:
+        self.to_analytics()
+        return self
+
+    def to_analytics(self) -> Any:
+        """The analytics package's own settings object (raises ValueError naming a bad key)."""
+        from analytics.settings import AnalyticsSettings as Thresholds
+
+        return Thresholds.from_mapping(self.model_dump())
 
 
 class SessionSettings(_Section):
@@ -91,8 +102,6 @@ class ZenohSettings(_Section):
     key_prefix: str = "trampoline"
     # Find peers on the LAN by multicast (Zenoh's default); tests and routed gyms turn it off.
     multicast_scouting: bool = True
-    # Zenoh's default; off, only the `connect` endpoints are used (tests, locked-down networks).
-    multicast_scouting: bool = True
 
 
 class Settings(_Section):
@@ -102,7 +111,7 @@ class Settings(_Section):
     server: ServerSettings = ServerSettings()
     source: SourceSettings = SourceSettings()
     estimator: EstimatorSettings = EstimatorSettings()
-    analytics: AnalyticsSettings = AnalyticsSettings()
+    analytics: AnalyticsSettings = Field(default_factory=AnalyticsSettings)
     session: SessionSettings = SessionSettings()
     zenoh: ZenohSettings = ZenohSettings()
     # The folder relative paths in the file are taken from (the repository for the default file).

@@ -101,8 +101,10 @@ class SimulatorSource:
         self._pacer = _Pacer(fps)
 
     def open(self) -> None:
-        from simulator.live import SimulatedTrampoline
-
+        try:
+            from simulator.live import SimulatedTrampoline
+        except ImportError as exc:
+            raise SourceUnavailable(f"sim: the simulator cannot be imported: {exc}") from None
         self._sim = SimulatedTrampoline(seed=self.seed, fps=self.fps)
         self._pacer = _Pacer(self.fps)
 

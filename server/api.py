@@ -1,0 +1,411 @@
+"""REST routes: health, status, sessions and their exports, configuration and calibration files.
+
+Errors are JSON ``{"error": <short code>, "detail": <what is wrong>}`` with the fitting status
+code. Routes that change state depend on ``require_token`` (a no-op while bound to loopback).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import JSONResponse, PlainTextResponse, Response
+from pydantic import BaseModel, ConfigDict, Field
+
+from server import __version__
+from server.estimation import (
+    CALIBRATION_KINDS,
+    build_estimator,
+    calibration_path,
+    uploaded_calibration_path,
+)
+from server.messages import LANDING_CSV_COLUMNS
+from server.runtime import Runtime, SessionConflict
+from server.security import token_matches
+from server.settings import SettingsError, parse_toml, settings_from_mapping
+from server.storage import SessionRecord
+
+MAX_UPLOAD_BYTES = 1_048_576
+UPLOADED_CONFIG_NAME = "trampoline.toml"
+
+
+class ApiError(Exception):
+    def __init__(self, status: int, error: str, detail: Any = None, headers: dict[str, str] | None = None):
+        super().__init__(detail)
+        self.status = status
+        self.error = error
+        self.detail = detail
+        self.headers = headers
+
+
+def runtime(request: Request) -> Runtime:
+    return request.app.state.runtime
+
+
+RuntimeDep = Annotated[Runtime, Depends(runtime)]
+
+
+def require_token(request: Request) -> None:
+    """Off-host, a state-changing request must carry the bearer token."""
+    token = runtime(request).token
+    if token is None:
+        return
+    if not token_matches(token, request.headers.get("authorization")):
+        raise ApiError(
+            401,
+            "unauthorized",
+            "this server is reachable off-host: send 'Authorization: Bearer <token>' "
+            "(the token was printed at first start and is stored in the data folder)",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+
+
+Guarded = [Depends(require_token)]
+
+
+# -- models ------------------------------------------------------------------------------
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(strict=True, extra="forbid")
+
+
+class SessionStart(_Strict):
+    user: str = Field(min_length=1, max_length=64, pattern=r"^[^\x00-\x1f\x7f]+$")
+    weight_kg: float | None = Field(default=None, ge=15.0, le=300.0)
+    foot_size_mm: float | None = Field(default=None, ge=100.0, le=400.0)
+    target_bpm: float | None = Field(default=None, ge=30.0, le=300.0)
+
+
+class SessionOut(BaseModel):
+    id: int
+    device_id: str
+    user: str
+    weight_kg: float
+    foot_size_mm: float
+    target_bpm: float | None
+    started_at: str
+    stopped_at: str | None
+    state: Literal["open", "stopped"]
+    stop_reason: str | None
+    landing_count: int
+    figures: dict[str, Any] | None = None
+
+
+class SessionList(BaseModel):
+    sessions: list[SessionOut]
+
+
+class LandingsOut(BaseModel):
+    session_id: int
+    landings: list[dict[str, Any]]
+
+
+class SummaryOut(BaseModel):
+    session: SessionOut
+    figures: dict[str, Any] | None
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    version: str
+    device_id: str
+
+
+class Validated(BaseModel):
+    valid: Literal[True]
+    kind: str
+    summary: dict[str, Any]
+
+
+class Saved(BaseModel):
+    saved: str
+    kind: str
+    applied: bool
+    note: str
+
+
+router = APIRouter(prefix="/api")
+
+
+def _session_out(rt: Runtime, record: SessionRecord, with_figures: bool = True) -> SessionOut:
+    figures = rt.figures(record) if with_figures else None
+    return SessionOut(**record.to_dict(), figures=figures)
+
+
+def _get_record(rt: Runtime, session_id: int) -> SessionRecord:
+    assert rt.store is not None
+    record = rt.store.get_session(session_id)
+    if record is None:
+        raise ApiError(404, "not_found", f"no session {session_id}")
+    return record
+
+
+@router.get("/health", response_model=Health)
+def health(rt: RuntimeDep) -> Health:
+    return Health(status="ok", version=__version__, device_id=rt.settings.device.id)
+
+
+@router.get("/status")
+def status(rt: RuntimeDep) -> dict[str, Any]:
+    return rt.status()
+
+
+@router.get("/sessions", response_model=SessionList)
+def list_sessions(
+    rt: RuntimeDep,
+    limit: Annotated[int, Field(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Field(ge=0, le=10_000_000)] = 0,
+) -> SessionList:
+    assert rt.store is not None
+    return SessionList(sessions=[_session_out(rt, r, False) for r in rt.store.list_sessions(limit, offset)])
+
+
+@router.post("/sessions", status_code=201, response_model=SessionOut, dependencies=Guarded)
+def start_session(body: SessionStart, rt: RuntimeDep) -> SessionOut:
+    try:
+        record = rt.start_session(body.user, body.weight_kg, body.foot_size_mm, body.target_bpm)
+    except SessionConflict as exc:
+        raise ApiError(409, "conflict", str(exc)) from None
+    return _session_out(rt, record, False)
+
+
+@router.get("/sessions/current", response_model=SessionOut)
+def current_session(rt: RuntimeDep) -> SessionOut:
+    assert rt.store is not None
+    record = rt.store.open_session_record()
+    if record is None:
+        raise ApiError(404, "not_found", "no session is open")
+    return _session_out(rt, record)
+
+
+@router.get("/sessions/{session_id}", response_model=SessionOut)
+def get_session(session_id: int, rt: RuntimeDep) -> SessionOut:
+    return _session_out(rt, _get_record(rt, session_id))
+
+
+@router.post("/sessions/{session_id}/stop", response_model=SessionOut, dependencies=Guarded)
+def stop_session(session_id: int, rt: RuntimeDep) -> SessionOut:
+    record = rt.stop_session(session_id)
+    if record is None:
+        raise ApiError(404, "not_found", f"no session {session_id}")
+    return _session_out(rt, record)
+
+
+@router.get("/sessions/{session_id}/landings.json", response_model=LandingsOut)
+def landings_json(session_id: int, rt: RuntimeDep) -> LandingsOut:
+    _get_record(rt, session_id)
+    assert rt.store is not None
+    return LandingsOut(session_id=session_id, landings=rt.store.landings(session_id))
+
+
+def _csv_cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, (list, tuple)):
+        return " ".join("" if v is None else str(v) for v in value)
+    return str(value)
+
+
+def landings_csv_text(landings: list[dict[str, Any]]) -> str:
+    """CSV of landing messages: the columns of `trampoline analyze`'s landings.csv first."""
+    extra = sorted({k for row in landings for k in row} - set(LANDING_CSV_COLUMNS) - {"type"})
+    columns = list(LANDING_CSV_COLUMNS) + extra
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(columns)
+    for row in landings:
+        writer.writerow([_csv_cell(row.get(c)) for c in columns])
+    return out.getvalue()
+
+
+@router.get("/sessions/{session_id}/landings.csv", response_class=PlainTextResponse)
+def landings_csv(session_id: int, rt: RuntimeDep) -> Response:
+    _get_record(rt, session_id)
+    assert rt.store is not None
+    return Response(
+        landings_csv_text(rt.store.landings(session_id)),
+        media_type="text/csv; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="session-{session_id}-landings.csv"'},
+    )
+
+
+@router.get("/sessions/{session_id}/summary.json", response_model=SummaryOut)
+def summary_json(session_id: int, rt: RuntimeDep) -> SummaryOut:
+    record = _get_record(rt, session_id)
+    session = _session_out(rt, record)
+    return SummaryOut(session=session, figures=session.figures)
+
+
+# -- configuration -----------------------------------------------------------------------
+
+
+async def _body(request: Request) -> bytes:
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > MAX_UPLOAD_BYTES:
+        raise ApiError(413, "too_large", f"body of {declared} bytes; at most {MAX_UPLOAD_BYTES}")
+    chunks: list[bytes] = []
+    size = 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > MAX_UPLOAD_BYTES:
+            raise ApiError(413, "too_large", f"body over {MAX_UPLOAD_BYTES} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def _text(body: bytes, what: str) -> str:
+    try:
+        return body.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ApiError(422, "invalid", f"{what}: not UTF-8 text") from None
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+_TOML_BODY = {"requestBody": {"required": True, "content": {"application/toml": {"schema": {"type": "string"}}}}}
+_JSON_BODY = {"requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}}
+
+
+def _validate_config(rt: Runtime, text: str) -> Any:
+    try:
+        return settings_from_mapping(parse_toml(text, name="uploaded configuration"), base_dir=rt.settings.base_dir)
+    except SettingsError as exc:
+        raise ApiError(422, "invalid_configuration", str(exc)) from None
+
+
+@router.get("/config")
+def get_config(rt: RuntimeDep) -> dict[str, Any]:
+    uploaded = rt.settings.data_dir / UPLOADED_CONFIG_NAME
+    return {
+        "settings": rt.settings.model_dump(mode="json"),
+        "uploaded_file": str(uploaded) if uploaded.is_file() else None,
+    }
+
+
+@router.post("/config/validate", response_model=Validated, openapi_extra=_TOML_BODY)
+async def validate_config(request: Request, rt: RuntimeDep) -> Validated:
+    settings = _validate_config(rt, _text(await _body(request), "configuration"))
+    return Validated(valid=True, kind="configuration", summary=settings.model_dump(mode="json"))
+
+
+@router.put("/config", response_model=Saved, dependencies=Guarded, openapi_extra=_TOML_BODY)
+async def put_config(request: Request, rt: RuntimeDep) -> Saved:
+    body = await _body(request)
+    _validate_config(rt, _text(body, "configuration"))
+    path = rt.settings.data_dir / UPLOADED_CONFIG_NAME
+    _write_atomic(path, body)
+    return Saved(
+        saved=str(path), kind="configuration", applied=False,
+        note="used at the next start when serve runs without --config",
+    )  # fmt: skip
+
+
+# -- calibration -------------------------------------------------------------------------
+
+
+def _kind(kind: str) -> str:
+    if kind not in CALIBRATION_KINDS:
+        raise ApiError(404, "not_found", f"no calibration kind {kind!r}; one of {list(CALIBRATION_KINDS)}")
+    return kind
+
+
+def _parse_calibration(kind: str, body: bytes) -> tuple[Any, dict[str, Any]]:
+    from trampoline.calibration_files import camera_from_dict, correction_from_dict
+    from trampoline.errors import InputError
+
+    def no_constants(name: str) -> Any:
+        raise ValueError(f"non-finite number {name} is not allowed")
+
+    try:
+        data = json.loads(_text(body, kind), parse_constant=no_constants)
+    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
+        raise ApiError(422, "invalid_calibration", f"{kind}: not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise ApiError(422, "invalid_calibration", f"{kind}: expected a JSON object")
+    try:
+        obj = camera_from_dict(data, "upload") if kind == "camera" else correction_from_dict(data, "upload")
+    except InputError as exc:
+        raise ApiError(422, "invalid_calibration", f"{kind}: {exc}") from None
+    return obj, data
+
+
+@router.get("/calibration")
+def calibration_overview(rt: RuntimeDep) -> dict[str, Any]:
+    build = rt.estimator_build
+    return {
+        kind: {
+            "file": str(calibration_path(rt.settings, kind)),
+            "uploaded": uploaded_calibration_path(rt.settings, kind).is_file(),
+        }
+        for kind in CALIBRATION_KINDS
+    } | {"estimator_ready": bool(build and build.estimator), "error": build.error if build else None}
+
+
+@router.get("/calibration/{kind}")
+def get_calibration(kind: str, rt: RuntimeDep) -> Response:
+    path = calibration_path(rt.settings, _kind(kind))
+    try:
+        return Response(path.read_bytes(), media_type="application/json")
+    except OSError:
+        raise ApiError(404, "not_found", f"{kind}: no file at {path}") from None
+
+
+@router.post("/calibration/{kind}/validate", response_model=Validated, openapi_extra=_JSON_BODY)
+async def validate_calibration(kind: str, request: Request, rt: RuntimeDep) -> Validated:
+    obj, data = _parse_calibration(_kind(kind), await _body(request))
+    summary = {k: v for k, v in data.items() if isinstance(v, (str, int, float)) and not isinstance(v, bool)}
+    return Validated(valid=True, kind=kind, summary=summary)
+
+
+@router.put("/calibration/{kind}", response_model=Saved, dependencies=Guarded, openapi_extra=_JSON_BODY)
+async def put_calibration(kind: str, request: Request, rt: RuntimeDep) -> Saved:
+    body = await _body(request)
+    obj, data = _parse_calibration(_kind(kind), body)
+    # The pair must build an estimator together before anything is written.
+    from server.estimation import load_calibration
+
+    other = "correction" if kind == "camera" else "camera"
+    try:
+        other_obj = load_calibration(other, calibration_path(rt.settings, other))
+    except Exception:
+        other_obj = None
+    build = None
+    if other_obj is not None:
+        pair = {kind: obj, other: other_obj}
+        build = build_estimator(rt.settings, camera=pair["camera"], correction=pair["correction"])
+        if build.error and "estimator.pipeline" not in build.error:
+            raise ApiError(422, "invalid_calibration", f"{kind}: does not work with the {other} in use: {build.error}")
+    path = uploaded_calibration_path(rt.settings, kind)
+    _write_atomic(path, json.dumps(data, indent=2, allow_nan=False).encode() + b"\n")
+    applied = False
+    if build is not None and build.estimator is not None and rt.live is not None:
+        rt.estimator_build = build
+        rt.live.processor.set_estimator(build.estimator)
+        applied = True
+    return Saved(
+        saved=str(path), kind=kind, applied=applied,
+        note="in use now" if applied else "used once both calibration files are valid (next start)",
+    )  # fmt: skip
+
+
+def error_response(exc: ApiError) -> JSONResponse:
+    return JSONResponse({"error": exc.error, "detail": exc.detail}, status_code=exc.status, headers=exc.headers)

@@ -1,0 +1,114 @@
+"""The FastAPI application: lifespan, error handlers, CORS, /ws, /api and the dashboard at /."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI, Request, WebSocket
+from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from server import __version__
+from server.api import ApiError, error_response, router
+from server.runtime import Runtime
+from server.settings import REPO_ROOT, Settings
+from server.sources import Source
+
+log = logging.getLogger("trampoline.server")
+
+WEB_DIR = REPO_ROOT / "web"
+
+
+def allowed_origins(settings: Settings) -> list[str]:
+    """The origins the dashboard is served from (CORS allows only these, plus configured ones)."""
+    host, port = settings.server.host, settings.server.port
+    hosts = {host}
+    if settings.server.is_loopback or host in ("0.0.0.0", "::"):
+        hosts |= {"127.0.0.1", "localhost"}
+    origins = {f"http://{h}:{port}" for h in hosts if h not in ("0.0.0.0", "::")}
+    return sorted(origins | set(settings.server.cors_origins))
+
+
+def create_app(
+    settings: Settings,
+    *,
+    source_factory: Callable[[Settings], Source] | None = None,
+    web_dir: Path | None = WEB_DIR,
+    announce: Callable[[str], None] = print,
+) -> FastAPI:
+    """The server application for ``settings``; resources open in its lifespan.
+
+    ``source_factory`` replaces the configured source (tests use a failing one on purpose).
+    """
+    rt = Runtime(settings, source_factory=source_factory, announce=announce)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        try:
+            await rt.start()
+            yield
+        finally:
+            await rt.close()
+
+    app = FastAPI(
+        title="smart-trampoline",
+        version=__version__,
+        description="Live foot contacts, landings and sessions of one trampoline. "
+        "Stream protocol: docs/protocol.md (WebSocket at /ws).",
+        lifespan=lifespan,
+    )
+    app.state.runtime = rt
+    app.add_middleware(
+        CORSMiddleware,
+        allow_origins=allowed_origins(settings),
+        allow_methods=["GET", "POST", "PUT"],
+        allow_headers=["Authorization", "Content-Type"],
+    )
+
+    @app.exception_handler(ApiError)
+    async def _api_error(request: Request, exc: ApiError) -> JSONResponse:
+        return error_response(exc)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
+        problems = [
+            {"where": ".".join(str(p) for p in err["loc"]), "problem": err["msg"]} for err in exc.errors()
+        ]
+        return JSONResponse({"error": "invalid_request", "detail": problems}, status_code=422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        return JSONResponse(
+            {"error": _http_error_name(exc.status_code), "detail": exc.detail},
+            status_code=exc.status_code,
+            headers=getattr(exc, "headers", None),
+        )
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("unexpected error on %s %s", request.method, request.url.path)
+        return JSONResponse({"error": "internal", "detail": type(exc).__name__}, status_code=500)
+
+    app.include_router(router)
+
+    @app.websocket("/ws")
+    async def stream(websocket: WebSocket) -> None:
+        await rt.hub.handle(websocket)
+
+    if web_dir is not None and web_dir.is_dir():
+        app.mount("/", StaticFiles(directory=web_dir, html=True), name="web")
+    return app
+
+
+def _http_error_name(status: int) -> str:
+    return {
+        400: "bad_request", 401: "unauthorized", 403: "forbidden", 404: "not_found",
+        405: "method_not_allowed", 409: "conflict", 413: "too_large", 415: "unsupported_media_type",
+        422: "invalid_request",
+    }.get(status, "error")  # fmt: skip

@@ -1,0 +1,253 @@
+"""Everything the running server holds, built and closed by the app's lifespan (in reverse order).
+
+The REST routes and the WebSocket hub reach the parts through ``Runtime``; nothing is global.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import Callable
+from datetime import datetime
+from typing import Any
+
+from server import __version__
+from server.bus import MessageBus
+from server.estimation import EstimatorBuild, build_estimator, make_analyzer, make_tracker, replay_figures
+from server.live_loop import FrameProcessor, LatestFrameSlot, LiveLoop, SourceRunner
+from server.messages import PROTOCOL_VERSION, STREAM_TYPES, session_message
+from server.metrics import StageTimings
+from server.security import load_or_create_token
+from server.settings import Settings
+from server.sources import Source, open_source
+from server.storage import SessionRecord, SessionStore, StoreError
+from server.ws import WebSocketHub
+
+log = logging.getLogger("trampoline.server")
+
+DB_FILE_NAME = "trampoline.db"
+
+
+class SessionConflict(Exception):
+    """A session is already open (or none is)."""
+
+
+def _elapsed_s(started_at: str, stopped_at: str | None) -> float:
+    start = datetime.fromisoformat(started_at.replace("Z", "+00:00"))
+    end = datetime.fromisoformat(stopped_at.replace("Z", "+00:00")) if stopped_at else None
+    if end is None:
+        return max(0.0, time.time() - start.timestamp())
+    return max(0.0, (end - start).total_seconds())
+
+
+class Runtime:
+    """The server's resources. ``start()`` opens them in order; ``close()`` in reverse."""
+
+    def __init__(
+        self,
+        settings: Settings,
+        *,
+        source_factory: Callable[[Settings], Source] | None = None,
+        announce: Callable[[str], None] = print,
+    ) -> None:
+        self.settings = settings
+        self._source_factory = source_factory or (lambda s: open_source(s.source))
+        self._announce = announce
+        self.bus = MessageBus()
+        self.store: SessionStore | None = None
+        self.live: LiveLoop | None = None
+        self.hub = WebSocketHub(self.bus, settings.server, self.hello)
+        self.token: str | None = None
+        self.estimator_build: EstimatorBuild | None = None
+        self.zenoh: Any = None  # server.zenoh_link.ZenohLink, when enabled
+        self.recovered_sessions: list[SessionRecord] = []
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._tasks: list[asyncio.Task[None]] = []
+        self.started_ns = time.monotonic_ns()
+
+    # -- lifespan --------------------------------------------------------------------------
+
+    async def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        settings = self.settings
+        data_dir = settings.data_dir
+        data_dir.mkdir(parents=True, exist_ok=True)
+        if not settings.server.is_loopback:
+            self.token, created = load_or_create_token(data_dir)
+            if created:
+                self._announce(
+                    f"API token (shown once; stored in {data_dir / 'token'}): {self.token}\n"
+                    "Send it as 'Authorization: Bearer <token>' to start/stop sessions or change files."
+                )
+            else:
+                self._announce(f"API token required off-host; it is in {data_dir / 'token'}")
+        self.store = SessionStore(data_dir / DB_FILE_NAME)
+        self.recovered_sessions = self.store.close_abandoned_sessions()
+        for rec in self.recovered_sessions:
+            log.warning("session %d was left open (crash?); closed with %d landings", rec.id, rec.landing_count)
+
+        source = self._source_factory(settings)
+        self.estimator_build = build_estimator(settings)
+        if self.estimator_build.error:
+            log.error("estimator not ready: %s", self.estimator_build.error)
+        timings = StageTimings()
+        slot = LatestFrameSlot()
+        runner = SourceRunner(
+            source, slot, timings,
+            retry_initial_s=settings.source.retry_initial_s, retry_max_s=settings.source.retry_max_s,
+        )  # fmt: skip
+        analytics_ok = True
+        try:
+            make_analyzer(settings, settings.source.fps)
+        except Exception as exc:
+            analytics_ok = False
+            log.error("analytics not ready: %s", exc)
+        processor = FrameProcessor(
+            slot, timings, self.store, self._deliver,
+            estimator=self.estimator_build.estimator,
+            estimator_error=self.estimator_build.error,
+            analyzer_factory=(lambda: make_analyzer(settings, source.fps or settings.source.fps))
+            if analytics_ok else None,
+            tracker_factory=lambda rec: make_tracker(settings, rec.weight_kg, rec.target_bpm),
+            fps=settings.source.fps,
+            default_foot_size_mm=settings.session.default_foot_size_mm,
+            figures_interval_s=settings.session.figures_interval_s,
+        )  # fmt: skip
+        self.live = LiveLoop(runner, processor, timings)
+        self.live.start()
+        self._tasks.append(asyncio.create_task(self._publish_status(), name="status"))
+
+        # --- Zenoh (engineer ZENOH): construct and start the link here; close() stops it first.
+        if settings.zenoh.enabled:
+            from server.zenoh_link import ZenohLink
+
+            self.zenoh = ZenohLink(settings.zenoh, settings.device.id, self.bus, self.store)
+            await self.zenoh.start()
+
+    async def close(self) -> None:
+        if self.zenoh is not None:
+            with contextlib.suppress(Exception):
+                await self.zenoh.close()
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        if self.live is not None:
+            await asyncio.to_thread(self.live.stop)
+        if self.store is not None:
+            record = self.store.open_session_record()
+            if record is not None:
+                self.store.stop_session(record.id, reason="shutdown")
+            self.store.close()
+
+    # -- the loop's side of the live loop ------------------------------------------------------
+
+    def _deliver(self, messages: list[dict[str, Any]], capture_ns: int, handoff_ns: int) -> None:
+        """Called in the processing thread: hands the frame's messages to the event loop."""
+        loop = self._loop
+        if loop is None or loop.is_closed():
+            return
+        with contextlib.suppress(RuntimeError):  # the loop is closing
+            loop.call_soon_threadsafe(self._publish_frame, messages, capture_ns, handoff_ns)
+
+    def _publish_frame(self, messages: list[dict[str, Any]], capture_ns: int, handoff_ns: int) -> None:
+        for message in messages:
+            self.bus.publish(message)
+        now = time.monotonic_ns()
+        assert self.live is not None
+        self.live.timings.add_ns("publish", now - handoff_ns)
+        self.live.latency.add((now - capture_ns) / 1e6)
+
+    async def _publish_status(self) -> None:
+        while True:
+            await asyncio.sleep(self.settings.server.status_interval_s)
+            try:
+                self.bus.publish({"type": "status", **self.status()})
+            except Exception:  # a status snapshot must never end the status task
+                log.exception("status message failed")
+
+    # -- what the routes and the hub ask for ------------------------------------------------
+
+    def status(self) -> dict[str, Any]:
+        live = self.live.status() if self.live is not None else {}
+        record = self.store.open_session_record() if self.store is not None else None
+        status = {
+            **live,
+            "device_id": self.settings.device.id,
+            "uptime_s": round((time.monotonic_ns() - self.started_ns) / 1e9, 1),
+            "clients": self.hub.clients,
+            "clients_closed_too_slow": self.hub.closed_too_slow,
+            "session_id": record.id if record else None,
+        }
+        if self.zenoh is not None:
+            with contextlib.suppress(Exception):
+                status["zenoh"] = self.zenoh.status()
+        return status
+
+    def hello(self) -> dict[str, Any]:
+        build = self.estimator_build
+        record = self.store.open_session_record() if self.store is not None else None
+        live_fps = self.live.runner.source.fps if self.live is not None else self.settings.source.fps
+        return {
+            "type": "hello",
+            "protocol": PROTOCOL_VERSION,
+            "device_id": self.settings.device.id,
+            "server_version": __version__,
+            "fps": live_fps,
+            "camera": build.camera if build else None,
+            "calibration": build.calibration if build else None,
+            "estimator_ready": bool(build and build.estimator is not None),
+            "types": list(STREAM_TYPES),
+            "session": None if record is None else self.session_view(record)["session"],
+        }
+
+    def figures(self, record: SessionRecord) -> dict[str, Any] | None:
+        assert self.store is not None
+        try:
+            return replay_figures(
+                self.settings, record.weight_kg, record.target_bpm, self.store.landings(record.id),
+                _elapsed_s(record.started_at, record.stopped_at),
+            )  # fmt: skip
+        except Exception as exc:  # figures are a view: a failure must not hide the session
+            log.warning("figures of session %d: %s", record.id, exc)
+            return None
+
+    def session_view(self, record: SessionRecord) -> dict[str, Any]:
+        figures = self.figures(record)
+        return {"session": {**record.to_dict(), "figures": figures}, "message": session_message(record.to_dict(), figures)}
+
+    # -- sessions ------------------------------------------------------------------------
+
+    def start_session(
+        self, user: str, weight_kg: float | None, foot_size_mm: float | None, target_bpm: float | None
+    ) -> SessionRecord:
+        assert self.store is not None and self.live is not None
+        try:
+            record = self.store.open_session(
+                device_id=self.settings.device.id,
+                user=user,
+                weight_kg=weight_kg if weight_kg is not None else self.settings.session.default_weight_kg,
+                foot_size_mm=foot_size_mm if foot_size_mm is not None else self.settings.session.default_foot_size_mm,
+                target_bpm=target_bpm,
+            )
+        except StoreError as exc:
+            raise SessionConflict(str(exc)) from None
+        self.live.processor.set_session(record)
+        self.bus.publish(session_message(record.to_dict(), None))
+        return record
+
+    def stop_session(self, session_id: int) -> SessionRecord | None:
+        assert self.store is not None and self.live is not None
+        before = self.store.get_session(session_id)
+        if before is None:
+            return None
+        if before.state != "open":
+            return before
+        self.live.processor.set_session(None)
+        record = self.store.stop_session(session_id, reason="stopped")
+        assert record is not None
+        self.bus.publish(self.session_view(record)["message"])
+        return record
