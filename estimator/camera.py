@@ -1,0 +1,171 @@
+"""The fisheye camera model: Kannala-Brandt (the OpenCV ``cv2.fisheye`` family).
+
+A ray at angle ``theta`` off the optical axis lands at distance ``f * theta_d`` from the
+principal point, with ``theta_d = theta * (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)``.
+Unlike ``cv2.fisheye.projectPoints`` (which goes through x/z and loses every ray beyond 90 degrees),
+``project`` and ``unproject`` here work on the angle itself, so the whole 220 degree field of a
+lens like the LS-32220 is representable (up to ``max_angle_deg`` off-axis, 110 by default).
+Camera frame: x with the image column, y with the image row, z along the optical axis (up,
+toward the mat).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+CAMERA_FILE_VERSION = 1
+
+
+def _number(data: Mapping[str, Any], key: str) -> float:
+    if key not in data:
+        raise ValueError(f"camera: missing field {key!r}")
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"camera: field {key!r} must be a finite number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True, slots=True)
+class CameraModel:
+    """Intrinsics of a Kannala-Brandt fisheye camera.
+
+    ``fx, fy`` in pixels per radian of ``theta_d``; ``cx, cy`` the principal point in pixels;
+    ``k1..k4`` the distortion polynomial; ``image_size`` is ``(width, height)``.
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    k1: float = 0.0
+    k2: float = 0.0
+    k3: float = 0.0
+    k4: float = 0.0
+    image_size: tuple[int, int] = (640, 480)
+    max_angle_deg: float = 110.0
+
+    def __post_init__(self) -> None:
+        for name in ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4", "max_angle_deg"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"camera: {name} must be finite, got {value!r}")
+        if self.fx <= 0 or self.fy <= 0:
+            raise ValueError(f"camera: focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
+        if not 0 < self.max_angle_deg < 180:
+            raise ValueError(f"camera: max_angle_deg must be in (0, 180), got {self.max_angle_deg}")
+        w, h = self.image_size
+        if int(w) <= 0 or int(h) <= 0:
+            raise ValueError(f"camera: image_size must be positive, got {self.image_size}")
+
+    @classmethod
+    def equidistant(
+        cls, image_size: tuple[int, int] = (640, 480), circle_radius_px: float | None = None,
+        fov_deg: float = 220.0,
+    ) -> CameraModel:
+        """The ideal equidistant guess: the image circle of radius ``circle_radius_px`` (default
+        half the shorter image side) spans ``fov_deg``; principal point at the image centre."""
+        w, h = image_size
+        radius = min(w, h) / 2.0 if circle_radius_px is None else float(circle_radius_px)
+        f = radius / math.radians(fov_deg / 2.0)
+        return cls(f, f, (w - 1) / 2.0, (h - 1) / 2.0, image_size=(int(w), int(h)),
+                   max_angle_deg=max(fov_deg / 2.0, 90.0))
+
+    @property
+    def distortion(self) -> np.ndarray:
+        """``(4,)`` array ``k1..k4`` in OpenCV's order."""
+        return np.array([self.k1, self.k2, self.k3, self.k4])
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 3x3 camera matrix ``K`` (no skew)."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def distort_angle(self, theta: np.ndarray) -> np.ndarray:
+        """``theta_d`` for off-axis angles ``theta`` (radians, any shape)."""
+        t2 = theta * theta
+        return theta * (1.0 + t2 * (self.k1 + t2 * (self.k2 + t2 * (self.k3 + t2 * self.k4))))
+
+    def undistort_angle(self, theta_d: np.ndarray, iterations: int = 8) -> np.ndarray:
+        """Invert :meth:`distort_angle` by Newton's method (radians, any shape)."""
+        theta_d = np.asarray(theta_d, dtype=np.float64)
+        theta = theta_d.copy()
+        k1, k2, k3, k4 = self.k1, self.k2, self.k3, self.k4
+        limit = math.radians(self.max_angle_deg) * 1.2
+        for _ in range(iterations):
+            t2 = theta * theta
+            f = theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d
+            df = 1.0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+            df = np.where(np.abs(df) < 1e-6, 1e-6, df)
+            theta = np.clip(theta - f / df, 0.0, limit)
+        return theta
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Pixels ``(N, 2)`` (column, row) of camera-frame points ``(N, 3)``; valid for any
+        off-axis angle up to ``max_angle_deg``, including beyond 90 degrees (z < 0)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        rxy = np.hypot(p[:, 0], p[:, 1])
+        theta = np.arctan2(rxy, p[:, 2])
+        theta_d = self.distort_angle(theta)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = np.where(rxy > 1e-12, theta_d / np.maximum(rxy, 1e-300), 0.0)
+        out = np.empty((p.shape[0], 2))
+        out[:, 0] = self.fx * p[:, 0] * scale + self.cx
+        out[:, 1] = self.fy * p[:, 1] * scale + self.cy
+        return out
+
+    def unproject(self, pixels: np.ndarray) -> np.ndarray:
+        """Unit rays ``(N, 3)`` in the camera frame for pixels ``(N, 2)`` (column, row)."""
+        px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        mx = (px[:, 0] - self.cx) / self.fx
+        my = (px[:, 1] - self.cy) / self.fy
+        theta_d = np.hypot(mx, my)
+        theta = self.undistort_angle(theta_d)
+        s = np.sin(theta)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = np.where(theta_d > 1e-12, s / np.maximum(theta_d, 1e-300), 1.0 / self.fx)
+        rays = np.empty((px.shape[0], 3))
+        rays[:, 0] = mx * scale
+        rays[:, 1] = my * scale
+        rays[:, 2] = np.cos(theta)
+        return rays
+
+    def off_axis_deg(self, pixels: np.ndarray) -> np.ndarray:
+        """Off-axis angle in degrees ``(N,)`` of the rays seen at ``pixels (N, 2)``."""
+        px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        theta_d = np.hypot((px[:, 0] - self.cx) / self.fx, (px[:, 1] - self.cy) / self.fy)
+        return np.degrees(self.undistort_angle(theta_d))
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (``version`` first)."""
+        return {
+            "version": CAMERA_FILE_VERSION,
+            "model": "kannala-brandt",
+            "image_size": [int(self.image_size[0]), int(self.image_size[1])],
+            "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+            "k1": self.k1, "k2": self.k2, "k3": self.k3, "k4": self.k4,
+            "max_angle_deg": self.max_angle_deg,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> CameraModel:
+        """Inverse of :meth:`to_dict`. Raises ``ValueError`` naming the bad field; unknown extra
+        fields (e.g. a calibration report) are ignored."""
+        if not isinstance(data, Mapping):
+            raise ValueError("camera: expected a JSON object")
+        version = data.get("version")
+        if version != CAMERA_FILE_VERSION:
+            raise ValueError(f"camera: unsupported version {version!r} (expected {CAMERA_FILE_VERSION})")
+        if data.get("model", "kannala-brandt") != "kannala-brandt":
+            raise ValueError(f"camera: unsupported model {data.get('model')!r}")
+        size = data.get("image_size")
+        if (not isinstance(size, (list, tuple)) or len(size) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
+            raise ValueError(f"camera: field 'image_size' must be [width, height] positive integers, got {size!r}")
+        values = {k: _number(data, k) for k in ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")}
+        max_angle = _number(data, "max_angle_deg") if "max_angle_deg" in data else 110.0
+        return cls(image_size=(size[0], size[1]), max_angle_deg=max_angle, **values)

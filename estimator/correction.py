@@ -1,0 +1,321 @@
+"""Corrections: every coefficient a method needs beyond the camera, fitted from a capture set.
+
+- ``paper``: Eq. (6)-(8). ``Z^ = wz * z' + bz``; ``X^ = Wx(Z^) * x' + Bx(Z^)`` with
+  ``Wx(Z) = wx0 + wx1 * Z`` and ``Bx(Z) = bx0 + bx1 * Z`` (likewise Y), the lines through the
+  per-depth linear fits of X against x'.
+- ``default``: the camera's pose under the mat (rotation vector ``rot_x, rot_y, rot_z``, offset
+  ``offset_x_mm, offset_y_mm``), the effective mat distance ``mat_distance_fit_mm`` and the ratio
+  ``size_scale`` of the effective to the real contact size (the 50 % edge of a shadow sits a
+  little way into the penumbra), fitted by least squares on X, Y and Z together.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from estimator.backprojection import MatPose, locate_contacts
+from estimator.camera import CameraModel
+
+CORRECTION_FILE_VERSION = 1
+METHODS = ("default", "paper")
+PAPER_KEYS = ("wz", "bz", "wx0", "wx1", "bx0", "bx1", "wy0", "wy1", "by0", "by1")
+DEFAULT_KEYS = ("rot_x", "rot_y", "rot_z", "offset_x_mm", "offset_y_mm", "mat_distance_fit_mm",
+                "size_scale")
+
+
+@dataclass(frozen=True, slots=True)
+class Correction:
+    """A fitted correction. ``coefficients`` holds exactly the keys of the method
+    (``PAPER_KEYS`` or ``DEFAULT_KEYS``); ``fit_stats`` are figures about the fit (frames used,
+    in-sample RMSE), informative only."""
+
+    method: str
+    mat_distance_mm: float
+    contact_size_mm: float
+    coefficients: Mapping[str, float]
+    fit_stats: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"correction: method must be one of {METHODS}, got {self.method!r}")
+        for name in ("mat_distance_mm", "contact_size_mm"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"correction: {name} must be a positive number, got {value!r}")
+        keys = PAPER_KEYS if self.method == "paper" else DEFAULT_KEYS
+        missing = [k for k in keys if k not in self.coefficients]
+        if missing:
+            raise ValueError(f"correction: coefficients missing {missing} for method {self.method!r}")
+        for k, v in self.coefficients.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"correction: coefficient {k!r} must be a finite number, got {v!r}")
+
+    @classmethod
+    def nominal(cls, method: str, mat_distance_mm: float, contact_size_mm: float) -> Correction:
+        """The uncorrected model: identity pose / unit gains (what the geometry alone gives)."""
+        if method == "paper":
+            coeffs = dict.fromkeys(PAPER_KEYS, 0.0)
+            coeffs.update(wz=1.0, bz=-float(mat_distance_mm), wx0=1.0, wy0=1.0)
+        elif method == "default":
+            coeffs = dict.fromkeys(DEFAULT_KEYS, 0.0)
+            coeffs.update(mat_distance_fit_mm=float(mat_distance_mm), size_scale=1.0)
+        else:
+            raise ValueError(f"correction: method must be one of {METHODS}, got {method!r}")
+        return cls(method, float(mat_distance_mm), float(contact_size_mm), coeffs)
+
+    def with_contact_size(self, contact_size_mm: float) -> Correction:
+        """The same correction for a contact of another real size (a user's foot length)."""
+        return replace(self, contact_size_mm=float(contact_size_mm))
+
+    def mat_pose(self) -> MatPose:
+        """The default method's pose (raises for the paper method)."""
+        if self.method != "default":
+            raise ValueError("correction: mat_pose needs method 'default'")
+        c = self.coefficients
+        return MatPose((c["rot_x"], c["rot_y"], c["rot_z"]), (c["offset_x_mm"], c["offset_y_mm"]),
+                       c["mat_distance_fit_mm"], c["size_scale"] * self.contact_size_mm)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (``version`` first)."""
+        return {
+            "version": CORRECTION_FILE_VERSION,
+            "method": self.method,
+            "mat_distance_mm": float(self.mat_distance_mm),
+            "contact_size_mm": float(self.contact_size_mm),
+            "coefficients": {k: float(v) for k, v in self.coefficients.items()},
+            "fit_stats": {k: float(v) for k, v in self.fit_stats.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Correction:
+        """Inverse of :meth:`to_dict`; ``ValueError`` naming the bad field."""
+        if not isinstance(data, Mapping):
+            raise ValueError("correction: expected a JSON object")
+        version = data.get("version")
+        if version != CORRECTION_FILE_VERSION:
+            raise ValueError(
+                f"correction: unsupported version {version!r} (expected {CORRECTION_FILE_VERSION})")
+        for key in ("method", "mat_distance_mm", "contact_size_mm", "coefficients"):
+            if key not in data:
+                raise ValueError(f"correction: missing field {key!r}")
+        coeffs = data["coefficients"]
+        if not isinstance(coeffs, Mapping):
+            raise ValueError("correction: field 'coefficients' must be an object")
+        stats = data.get("fit_stats", {})
+        if not isinstance(stats, Mapping):
+            raise ValueError("correction: field 'fit_stats' must be an object")
+        for key in ("mat_distance_mm", "contact_size_mm"):
+            v = data[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"correction: field {key!r} must be a number, got {v!r}")
+        return cls(str(data["method"]), float(data["mat_distance_mm"]),
+                   float(data["contact_size_mm"]), dict(coeffs),
+                   {k: float(v) for k, v in stats.items() if isinstance(v, (int, float))})
+
+
+# ----------------------------------------------------------------------------- paper method
+
+
+def paper_depth(coeffs: Mapping[str, float], z_prime: np.ndarray) -> np.ndarray:
+    """Eq. (6): ``Z^ = wz * z' + bz``."""
+    return coeffs["wz"] * np.asarray(z_prime) + coeffs["bz"]
+
+
+def paper_planar(coeffs: Mapping[str, float], x_prime: np.ndarray, y_prime: np.ndarray,
+                 z_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (7)-(8): ``X^ = Wx(Z^) x' + Bx(Z^)`` and ``Y^`` likewise, W and B linear in Z^."""
+    c = coeffs
+    x = (c["wx0"] + c["wx1"] * z_hat) * x_prime + (c["bx0"] + c["bx1"] * z_hat)
+    y = (c["wy0"] + c["wy1"] * z_hat) * y_prime + (c["by0"] + c["by1"] * z_hat)
+    return x, y
+
+
+def depth_groups(z: np.ndarray, max_levels: int = 12, bins: int = 6) -> np.ndarray:
+    """Group labels ``(N,)`` of truth depths: the distinct depths (to 0.5 mm) when there are
+    few (the paper's protocol), else ``bins`` quantile bins."""
+    z = np.asarray(z, dtype=np.float64)
+    rounded = np.round(z * 2.0) / 2.0
+    levels, labels = np.unique(rounded, return_inverse=True)
+    if levels.size <= max_levels:
+        return labels
+    edges = np.quantile(z, np.linspace(0, 1, bins + 1)[1:-1])
+    return np.searchsorted(edges, z, side="right")
+
+
+def _line(x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None) -> tuple[float, float]:
+    """Weighted least-squares line ``y = a * x + b``; a constant when x does not vary."""
+    w = np.ones_like(x) if w is None else w
+    if x.size < 2 or np.ptp(x) < 1e-9:
+        return 0.0, float(np.average(y, weights=w))
+    a, b = np.polyfit(x, y, 1, w=np.sqrt(w))
+    return float(a), float(b)
+
+
+def fit_paper_coefficients(prime: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """Paper coefficients from measurements ``prime (N, 3)`` = (x', y', z') and ``truth (N, 3)``."""
+    xp, yp, zp = prime[:, 0], prime[:, 1], prime[:, 2]
+    wz, bz = _line(zp, truth[:, 2])
+    if wz == 0.0:
+        wz, bz = 1.0, float(np.mean(truth[:, 2] - zp))
+    groups = depth_groups(truth[:, 2])
+    rows = []
+    for g in np.unique(groups):
+        sel = groups == g
+        if sel.sum() < 3:
+            continue
+        wx, bx = _line(xp[sel], truth[sel, 0])
+        wy, by = _line(yp[sel], truth[sel, 1])
+        if wx == 0.0 or wy == 0.0:
+            continue  # one planar position only: no gain at this depth
+        rows.append((float(truth[sel, 2].mean()), float(sel.sum()), wx, bx, wy, by))
+    if not rows:
+        raise ValueError("fit_correction: the capture set needs several planar positions per depth")
+    r = np.array(rows)
+    coeffs = {"wz": wz, "bz": bz}
+    for i, name in enumerate(("wx", "bx", "wy", "by")):
+        slope, intercept = _line(r[:, 0], r[:, 2 + i], r[:, 1])
+        coeffs[f"{name}0"], coeffs[f"{name}1"] = intercept, slope
+    return coeffs
+
+
+# --------------------------------------------------------------------------- default method
+
+
+def _levenberg_marquardt(fun: Callable[[np.ndarray], np.ndarray], p0: np.ndarray,
+                         steps: np.ndarray, iterations: int = 30) -> np.ndarray:
+    """Minimise ``|fun(p)|^2`` from ``p0`` (numeric Jacobian with step sizes ``steps``)."""
+    p = np.asarray(p0, dtype=np.float64).copy()
+    r = fun(p)
+    cost = float(r @ r)
+    lam = 1e-3
+    for _ in range(iterations):
+        jac = np.empty((r.size, p.size))
+        for i in range(p.size):
+            q = p.copy()
+            q[i] += steps[i]
+            jac[:, i] = (fun(q) - r) / steps[i]
+        jtj = jac.T @ jac
+        g = jac.T @ r
+        improved = False
+        for _ in range(8):
+            a = jtj + lam * np.diag(np.maximum(np.diag(jtj), 1e-9))
+            try:
+                delta = -np.linalg.solve(a, g)
+            except np.linalg.LinAlgError:
+                lam *= 10
+                continue
+            q = p + delta
+            rq = fun(q)
+            cq = float(rq @ rq)
+            if np.isfinite(cq) and cq < cost:
+                p, r, cost = q, rq, cq
+                lam = max(lam / 3, 1e-9)
+                improved = True
+                break
+            lam *= 10
+        if not improved or np.max(np.abs(delta) / steps) < 1e-3:
+            break
+    return p
+
+
+def _pose_of(p: np.ndarray, contact_size_mm: float) -> MatPose:
+    return MatPose((p[0], p[1], p[2]), (p[3], p[4]), p[5], p[6] * contact_size_mm)
+
+
+def fit_default_coefficients(rays: np.ndarray, starts: np.ndarray, truth: np.ndarray,
+                             mat_distance_mm: float, contact_size_mm: float) -> dict[str, float]:
+    """Default coefficients from outline rays (``rays (M, 3)`` split at ``starts (F,)``, one
+    outline per frame) and ``truth (F, 3)``, by least squares on X, Y, Z with weak priors that
+    keep unobservable directions at their nominal values; frames whose error stays far above
+    the rest (misdetections) are dropped once and the fit repeated."""
+    p0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, float(mat_distance_mm), 1.0])
+    # Prior scales: a few degrees of tilt, centimetres of offset, 10 % of size and distance.
+    prior = np.array([0.05, 0.05, 0.05, 20.0, 20.0, 0.1 * mat_distance_mm, 0.1])
+    steps = np.array([1e-5, 1e-5, 1e-5, 1e-3, 1e-3, 1e-3, 1e-6])
+    keep = np.ones(starts.size, bool)
+
+    def subset(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        counts = np.diff(np.append(starts, rays.shape[0]))
+        seg = np.repeat(np.arange(starts.size), counts)
+        sel_rays = rays[mask[seg]]
+        new_counts = counts[mask]
+        new_starts = np.concatenate([[0], np.cumsum(new_counts)[:-1]]).astype(np.int64)
+        return sel_rays, new_starts, truth[mask]
+
+    p = p0
+    for _ in range(2):
+        r_sel, s_sel, t_sel = subset(keep)
+
+        def residuals(q: np.ndarray) -> np.ndarray:
+            est, _ = locate_contacts(r_sel, s_sel, _pose_of(q, contact_size_mm))
+            res = (est - t_sel).ravel()
+            res = np.where(np.isfinite(res), res, 1e3)
+            return np.concatenate([res, (q - p0) / prior])
+
+        p = _levenberg_marquardt(residuals, p, steps)
+        est, _ = locate_contacts(rays, starts, _pose_of(p, contact_size_mm))
+        err = np.linalg.norm(est - truth, axis=1)
+        err = np.where(np.isfinite(err), err, np.inf)
+        limit = max(5.0 * float(np.median(err[keep])), 10.0)
+        new_keep = err < limit
+        if new_keep.sum() < max(10, keep.sum() // 2) or np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    return dict(zip(DEFAULT_KEYS, (float(v) for v in p), strict=True))
+
+
+def fit_correction(frames: Iterable[np.ndarray], truth: np.ndarray, camera: CameraModel,
+                   method: str = "default", mat_distance_mm: float = 250.0,
+                   contact_size_mm: float = 100.0) -> Correction:
+    """Fit every coefficient of ``method`` from ``frames`` (an iterable of ``(H, W, 3)`` uint8
+    BGR images, consumed once) and their ``truth (N, 3)`` X, Y, Z in mm.
+
+    The largest contact of each frame is matched to its truth; frames without a contact are
+    counted in ``fit_stats['frames_missed']``. Raises ``ValueError`` when too few frames remain
+    or the set cannot determine the coefficients.
+    """
+    from estimator.pipeline import Estimator  # the pipeline depends on this module
+
+    truth = np.asarray(truth, dtype=np.float64)
+    if truth.ndim != 2 or truth.shape[1] != 3 or not np.all(np.isfinite(truth)):
+        raise ValueError("fit_correction: truth must be a finite (N, 3) array")
+    estimator = Estimator(camera, Correction.nominal(method, mat_distance_mm, contact_size_mm))
+    measured: list[Any] = []
+    used: list[int] = []
+    n_frames = 0
+    for i, frame in enumerate(frames):
+        if i >= truth.shape[0]:
+            raise ValueError(f"fit_correction: more frames than truth rows ({truth.shape[0]})")
+        n_frames += 1
+        found = estimator.measure(frame)
+        if found:
+            measured.append(found[0])
+            used.append(i)
+    if n_frames != truth.shape[0]:
+        raise ValueError(f"fit_correction: {n_frames} frames for {truth.shape[0]} truth rows")
+    if len(used) < 10:
+        raise ValueError(f"fit_correction: only {len(used)} of {n_frames} frames show a contact (need 10)")
+    t = truth[used]
+    if method == "paper":
+        prime = np.array([m.prime for m in measured])
+        coeffs = fit_paper_coefficients(prime, t)
+    else:
+        rays = np.concatenate([m.rays for m in measured])
+        starts = np.cumsum([0] + [m.rays.shape[0] for m in measured[:-1]]).astype(np.int64)
+        coeffs = fit_default_coefficients(rays, starts, t, mat_distance_mm, contact_size_mm)
+    correction = Correction(method, float(mat_distance_mm), float(contact_size_mm), coeffs)
+    fitted = Estimator(camera, correction)
+    est = np.array([fitted.locate(m) for m in measured])
+    err = np.linalg.norm(est - t, axis=1)
+    stats = {
+        "frames": float(n_frames),
+        "frames_used": float(len(used)),
+        "frames_missed": float(n_frames - len(used)),
+        "in_sample_rmse_3d_mm": float(np.sqrt(np.nanmean(err**2))),
+    }
+    return replace(correction, fit_stats=stats)

@@ -1,0 +1,160 @@
+"""The estimator: a frame in, 3-D foot contacts out, by the method the correction names."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from estimator.backprojection import locate_contacts
+from estimator.camera import CameraModel
+from estimator.contact import Contact, Ellipse, FrameEstimate
+from estimator.correction import Correction, paper_depth, paper_planar
+from estimator.ellipse import image_ellipse
+from estimator.paper import PaperMeasurer
+from estimator.shadow import MatRegion, ShadowFinder, ShadowParams, find_mat_region
+
+MAX_OUTLINE_POINTS = 96  # enough for a sub-pixel ellipse; more only costs time
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorSettings:
+    """Per-frame tunables. ``mat_refresh_frames``: the default mode finds the mat region on its
+    first frame and again every so many frames (every frame while none is found).
+    ``paper_undistort``: ``"points"`` or the paper-literal ``"image"`` (full-frame remap)."""
+
+    shadow: ShadowParams = field(default_factory=ShadowParams)
+    mat_refresh_frames: int = 300
+    paper_gain: float = 2.0
+    paper_min_area_px: float = 40.0
+    paper_undistort: str = "points"
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """One shadow before the correction: the image ellipse, area, confidence and either the
+    outline's camera rays ``rays (M, 3)`` (default) or ``prime = (x', y', z')`` (paper)."""
+
+    ellipse: Ellipse
+    area_px: float
+    confidence: float
+    rays: np.ndarray | None = None
+    prime: tuple[float, float, float] | None = None
+
+
+class Estimator:
+    """Frames to contacts for one camera and correction.
+
+    One instance per stream: the default mode keeps the mat region between frames (found once,
+    refreshed every ``mat_refresh_frames``) and reuses its buffers. Not thread-safe.
+    """
+
+    def __init__(self, camera: CameraModel, correction: Correction,
+                 settings: EstimatorSettings | None = None) -> None:
+        self.camera = camera
+        self.correction = correction
+        self.settings = settings or EstimatorSettings()
+        self._region: MatRegion | None = None
+        self._finder: ShadowFinder | None = None
+        self._frames_since_region = 0
+        self._paper: PaperMeasurer | None = None
+        self._pose = None
+        if correction.method == "paper":
+            s = self.settings
+            self._paper = PaperMeasurer(camera, correction.mat_distance_mm,
+                                        correction.contact_size_mm, gain=s.paper_gain,
+                                        min_area_px=s.paper_min_area_px,
+                                        undistort=s.paper_undistort,
+                                        max_contacts=s.shadow.max_contacts)
+        else:
+            self._pose = correction.mat_pose()
+
+    @property
+    def method(self) -> str:
+        return self.correction.method
+
+    def with_contact_size(self, contact_size_mm: float) -> Estimator:
+        """A fresh estimator for a contact of real size ``contact_size_mm`` (a user's foot
+        length: the long axis of the sole plays the role of the paper's L)."""
+        if not (np.isfinite(contact_size_mm) and contact_size_mm > 0):
+            raise ValueError(f"with_contact_size: size must be a positive number, got {contact_size_mm!r}")
+        return Estimator(self.camera, self.correction.with_contact_size(contact_size_mm), self.settings)
+
+    def _check(self, frame: np.ndarray) -> None:
+        w, h = self.camera.image_size
+        if not isinstance(frame, np.ndarray) or frame.dtype != np.uint8 or frame.shape != (h, w, 3):
+            got = getattr(frame, "shape", type(frame).__name__)
+            dtype = getattr(frame, "dtype", "")
+            raise ValueError(f"frame must be a ({h}, {w}, 3) uint8 BGR image, got {got} {dtype}")
+
+    def _shadow_finder(self, frame: np.ndarray) -> ShadowFinder | None:
+        if self._finder is None or self._frames_since_region >= self.settings.mat_refresh_frames:
+            region = find_mat_region(frame, self.settings.shadow.rim_margin_px)
+            self._frames_since_region = 0
+            if region.empty:
+                self._finder = None
+            elif self._region is None or region.box != self._region.box or not np.array_equal(
+                    region.mask, self._region.mask):
+                self._region = region
+                self._finder = ShadowFinder(region, self.settings.shadow)
+        self._frames_since_region += 1
+        return self._finder
+
+    def measure(self, frame_bgr: np.ndarray) -> tuple[Measurement, ...]:
+        """The shadows of one frame before the correction, largest first."""
+        self._check(frame_bgr)
+        if self._paper is not None:
+            return tuple(Measurement(c.ellipse, c.area_px, c.confidence, prime=c.prime)
+                         for c in self._paper.measure(frame_bgr))
+        finder = self._shadow_finder(frame_bgr)
+        if finder is None:
+            return ()
+        out = []
+        for s in finder.find(frame_bgr):
+            pts = s.outline
+            if pts.shape[0] > MAX_OUTLINE_POINTS:
+                pts = pts[np.linspace(0, pts.shape[0] - 1, MAX_OUTLINE_POINTS).astype(int)]
+            out.append(Measurement(image_ellipse(*s.ellipse), s.area_px, s.confidence,
+                                   rays=self.camera.unproject(pts)))
+        return tuple(out)
+
+    def locate(self, m: Measurement) -> np.ndarray:
+        """``(3,)`` X, Y, Z in mm of one measurement under this estimator's correction."""
+        return self.locate_all((m,))[0]
+
+    def locate_all(self, ms: tuple[Measurement, ...] | list[Measurement]) -> np.ndarray:
+        """``(F, 3)`` X, Y, Z in mm of measurements (NaN rows where the geometry fails)."""
+        if not ms:
+            return np.zeros((0, 3))
+        c = self.correction.coefficients
+        if self._paper is not None:
+            prime = np.array([m.prime for m in ms], dtype=np.float64)
+            # Eq. (5) with this estimator's L (the measurer was built with it).
+            z_hat = paper_depth(c, prime[:, 2])
+            x, y = paper_planar(c, prime[:, 0], prime[:, 1], z_hat)
+            return np.stack([x, y, z_hat], axis=1)
+        rays = np.concatenate([m.rays for m in ms])
+        starts = np.cumsum([0] + [m.rays.shape[0] for m in ms[:-1]]).astype(np.int64)
+        xyz, _ = locate_contacts(rays, starts, self._pose)
+        return xyz
+
+    def process(self, frame_bgr: np.ndarray) -> FrameEstimate:
+        """Contacts of one ``(H, W, 3)`` uint8 BGR frame, largest first; an empty tuple when no
+        foot touches the mat. ``stage_ns`` times ``measure`` and ``locate``."""
+        t0 = time.perf_counter_ns()
+        ms = self.measure(frame_bgr)
+        t1 = time.perf_counter_ns()
+        xyz = self.locate_all(ms)
+        contacts = []
+        for m, p in zip(ms, xyz, strict=True):
+            if not np.all(np.isfinite(p)):
+                continue
+            contacts.append(Contact(float(p[0]), float(p[1]), max(float(p[2]), 0.0), m.area_px,
+                                    m.confidence, m.ellipse))
+        t2 = time.perf_counter_ns()
+        return FrameEstimate(tuple(contacts), {"measure": t1 - t0, "locate": t2 - t1})
+
+    def replace_settings(self, **changes: object) -> Estimator:
+        """A fresh estimator with some settings changed."""
+        return Estimator(self.camera, self.correction, replace(self.settings, **changes))

@@ -1,0 +1,64 @@
+"""Small synthetic scenes for the estimator tests, rendered through our own CameraModel.
+
+Not the simulator: a lit red disk (the mat) at a known distance, dark flat disks (contacts) at
+known positions and depths, a soft edge, and optional noise and a lighting gradient.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from estimator.backprojection import rotation_matrix
+from estimator.camera import CameraModel
+
+CAMERA = CameraModel(fx=128.0, fy=128.5, cx=321.3, cy=238.7, k1=0.02, k2=-0.01, k3=0.002,
+                     k4=-0.0005, image_size=(640, 480))
+MAT_DISTANCE = 250.0
+MAT_RADIUS = 600.0
+
+_RAYS: dict[tuple, np.ndarray] = {}
+
+
+def _rays(camera: CameraModel) -> np.ndarray:
+    key = camera.to_dict().__repr__()
+    if key not in _RAYS:
+        w, h = camera.image_size
+        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        _RAYS[key] = camera.unproject(np.stack([u.ravel(), v.ravel()], axis=1)).reshape(h, w, 3)
+    return _RAYS[key]
+
+
+def render(contacts=(), *, camera: CameraModel = CAMERA, mat_distance: float = MAT_DISTANCE,
+           contact_size: float = 100.0, lit: float = 200.0, gradient: float = 0.0,
+           noise: float = 0.0, blur: float = 1.2, seed: int = 0, rotvec=(0.0, 0.0, 0.0),
+           offset=(0.0, 0.0), shadow_level: float = 0.12, hover=()) -> np.ndarray:
+    """A (H, W, 3) uint8 BGR frame. ``contacts``: (X, Y, Z) of flat round contacts of diameter
+    ``contact_size``; ``hover``: (X, Y, radius, darkness) soft lighter shadows on the mat."""
+    rays = _rays(camera) @ rotation_matrix(rotvec).T  # camera rays in the mat frame
+    rz = np.where(rays[..., 2] > 1e-6, rays[..., 2], np.nan)
+    with np.errstate(invalid="ignore"):
+        mx = rays[..., 0] / rz * mat_distance + offset[0]
+        my = rays[..., 1] / rz * mat_distance + offset[1]
+        on_mat = np.hypot(mx, my) < MAT_RADIUS
+    light = np.full(rays.shape[:2], lit) * (1.0 + gradient * np.nan_to_num(mx) / MAT_RADIUS)
+    shade = np.ones(rays.shape[:2])
+    for x, y, r, dark in hover:
+        shade *= 1.0 - dark * np.exp(-((mx - x) ** 2 + (my - y) ** 2) / (2 * r * r))
+    for x, y, z in contacts:
+        h = mat_distance - z
+        with np.errstate(invalid="ignore"):
+            px = rays[..., 0] / rz * h + offset[0]
+            py = rays[..., 1] / rz * h + offset[1]
+            inside = np.hypot(px - x, py - y) < contact_size / 2
+        shade = np.where(inside & on_mat, shade * shadow_level, shade)
+    red = np.where(on_mat, light * shade, 25.0)
+    img = np.zeros(rays.shape[:2] + (3,), np.float64)
+    img[..., 2] = red
+    img[..., 1] = np.where(on_mat, 0.12 * red, 30.0)
+    img[..., 0] = np.where(on_mat, 0.10 * red, 35.0)
+    if blur > 0:
+        img = cv2.GaussianBlur(img, (0, 0), blur)
+    if noise > 0:
+        img += np.random.default_rng(seed).normal(0.0, noise, img.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)

@@ -1,0 +1,69 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from estimator.camera import CameraModel
+
+CAM = CameraModel(fx=130.0, fy=131.0, cx=320.5, cy=240.2, k1=0.03, k2=-0.012, k3=0.002, k4=-0.0003)
+
+
+def rays_at(theta_deg: np.ndarray, phi_deg: np.ndarray) -> np.ndarray:
+    t, p = np.radians(theta_deg), np.radians(phi_deg)
+    return np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=1)
+
+
+def test_round_trip_beyond_90_degrees():
+    theta = np.array([0.0, 1.0, 30.0, 60.0, 89.0, 91.0, 100.0, 110.0])
+    rays = rays_at(theta, np.linspace(0, 300, theta.size))
+    back = CAM.unproject(CAM.project(rays))
+    np.testing.assert_allclose(back, rays, atol=1e-9)
+    np.testing.assert_allclose(CAM.off_axis_deg(CAM.project(rays)), theta, atol=1e-7)
+
+
+def test_project_matches_opencv_fisheye_in_front():
+    import cv2
+
+    pts = np.array([[10.0, -5.0, 100.0], [80.0, 40.0, 60.0], [-100.0, 20.0, 30.0]])
+    ours = CAM.project(pts)
+    cvp, _ = cv2.fisheye.projectPoints(pts.reshape(1, -1, 3), np.zeros(3), np.zeros(3), CAM.matrix,
+                                      CAM.distortion)
+    np.testing.assert_allclose(ours, cvp.reshape(-1, 2), atol=1e-6)
+
+
+def test_point_behind_the_lens_plane_lands_outside_the_90_degree_circle():
+    # 100 degrees off-axis (z < 0) is farther from the centre than 90 degrees.
+    r90 = np.hypot(*(CAM.project(rays_at(np.array([90.0]), np.array([0.0])))[0] - (CAM.cx, CAM.cy)))
+    r100 = np.hypot(*(CAM.project(rays_at(np.array([100.0]), np.array([0.0])))[0] - (CAM.cx, CAM.cy)))
+    assert r100 > r90
+
+
+@settings(max_examples=60, deadline=None)
+@given(theta=st.floats(0.0, 110.0), phi=st.floats(-180.0, 180.0))
+def test_unproject_inverts_project(theta, phi):
+    ray = rays_at(np.array([theta]), np.array([phi]))
+    np.testing.assert_allclose(CAM.unproject(CAM.project(ray)), ray, atol=1e-8)
+
+
+def test_equidistant_guess_spans_the_field():
+    cam = CameraModel.equidistant((640, 480), circle_radius_px=230.0, fov_deg=220.0)
+    edge = cam.project(rays_at(np.array([110.0]), np.array([0.0])))[0]
+    assert math.isclose(edge[0] - cam.cx, 230.0, rel_tol=1e-9)
+
+
+def test_dict_round_trip_and_validation():
+    d = CAM.to_dict()
+    assert d["version"] == 1
+    assert CameraModel.from_dict(d) == CAM
+    with pytest.raises(ValueError, match="version"):
+        CameraModel.from_dict({**d, "version": 2})
+    with pytest.raises(ValueError, match="'fx'"):
+        CameraModel.from_dict({k: v for k, v in d.items() if k != "fx"})
+    with pytest.raises(ValueError, match="'k2'"):
+        CameraModel.from_dict({**d, "k2": float("nan")})
+    with pytest.raises(ValueError, match="image_size"):
+        CameraModel.from_dict({**d, "image_size": [640]})
+    with pytest.raises(ValueError, match="focal"):
+        CameraModel(fx=-1.0, fy=1.0, cx=0.0, cy=0.0)

@@ -1,0 +1,100 @@
+"""The whole per-frame path on synthetic frames rendered through a known camera."""
+
+import numpy as np
+import pytest
+from est_scenes import CAMERA, MAT_DISTANCE, render
+
+from estimator.contact import FrameEstimate
+from estimator.correction import Correction
+from estimator.pipeline import Estimator, EstimatorSettings
+from estimator.shadow import ShadowFinder, find_mat_region
+
+
+def default_estimator(size=100.0):
+    return Estimator(CAMERA, Correction.nominal("default", MAT_DISTANCE, size))
+
+
+@pytest.mark.parametrize("xyz", [(0, 0, 0), (100, 50, 30), (-200, -150, 90), (0, -300, 30)])
+def test_default_mode_recovers_position_and_depth(xyz):
+    frame = render([xyz], noise=2.0, gradient=0.3)
+    est = default_estimator().process(frame)
+    assert isinstance(est, FrameEstimate) and len(est.contacts) == 1
+    c = est.contacts[0]
+    assert np.hypot(c.x_mm - xyz[0], c.y_mm - xyz[1]) < 2.0
+    assert abs(c.z_mm - xyz[2]) < 2.0
+    assert 0.5 < c.confidence <= 1.0
+    assert set(est.stage_ns) == {"measure", "locate"}
+
+
+def test_sub_pixel_outline_lies_on_the_projected_circle():
+    xyz = (120.0, -40.0, 45.0)
+    frame = render([xyz], noise=1.0)
+    shadow = ShadowFinder(find_mat_region(frame)).find(frame)[0]
+    rays = CAMERA.unproject(shadow.outline)
+    h = MAT_DISTANCE - xyz[2]
+    pts = rays[:, :2] / rays[:, 2:] * h
+    radius = np.hypot(pts[:, 0] - xyz[0], pts[:, 1] - xyz[1])
+    # 0.5 mm at this range is about a fifth of a pixel.
+    assert np.abs(np.median(radius) - 50.0) < 0.5
+    assert np.std(radius) < 1.0
+
+
+def test_two_contacts_largest_first():
+    frame = render([(-150, 0, 10), (150, 0, 80)], noise=1.0)
+    est = default_estimator().process(frame)
+    assert len(est.contacts) == 2
+    assert est.contacts[0].area_px >= est.contacts[1].area_px
+    assert est.contacts[0].x_mm > 0  # the deeper one is nearer the camera: larger
+    assert abs(est.contacts[1].x_mm + 150) < 3
+
+
+@pytest.mark.parametrize("method", ["default", "paper"])
+def test_no_foot_no_contact(method):
+    est = Estimator(CAMERA, Correction.nominal(method, MAT_DISTANCE, 100.0))
+    for frame in (render([], noise=2.0, gradient=0.4), np.zeros((480, 640, 3), np.uint8),
+                  np.full((480, 640, 3), 255, np.uint8), np.full((480, 640, 3), 128, np.uint8)):
+        assert est.process(frame).contacts == ()
+
+
+def test_a_hovering_foot_shadow_is_not_a_contact():
+    frame = render([], noise=2.0, hover=[(50.0, 0.0, 70.0, 0.4)])
+    assert default_estimator().process(frame).contacts == ()
+    both = render([(50.0, 0.0, 0.0)], noise=2.0, hover=[(-150.0, 0.0, 70.0, 0.4)])
+    contacts = default_estimator().process(both).contacts
+    assert len(contacts) == 1 and abs(contacts[0].x_mm - 50) < 2
+
+
+def test_with_contact_size_scales_depth_geometry():
+    # A 80 mm contact, estimated as if it were 100 mm, comes out too far; told its size, right.
+    frame = render([(0.0, 0.0, 40.0)], contact_size=80.0, noise=1.0)
+    wrong = default_estimator(100.0).process(frame).contacts[0]
+    right = default_estimator(100.0).with_contact_size(80.0).process(frame).contacts[0]
+    assert abs(right.z_mm - 40.0) < 2.0
+    assert wrong.z_mm < 0.5  # clamped: a 100 mm contact that small would lie below the mat
+
+
+def test_paper_mode_detects_and_orders_like_the_paper():
+    est = Estimator(CAMERA, Correction.nominal("paper", MAT_DISTANCE, 100.0))
+    contacts = est.process(render([(0.0, 0.0, 0.0)], noise=1.0)).contacts
+    assert len(contacts) == 1
+    c = contacts[0]
+    # Uncorrected, at the centre the similarity ratio is nearly right already.
+    assert abs(c.x_mm) < 1.5 and abs(c.y_mm) < 1.5 and abs(c.z_mm) < 6.0
+
+
+def test_paper_points_and_image_undistortion_agree():
+    frame = render([(80.0, 60.0, 30.0)], noise=1.0)
+    corr = Correction.nominal("paper", MAT_DISTANCE, 100.0)
+    a = Estimator(CAMERA, corr).process(frame).contacts[0]
+    b = Estimator(CAMERA, corr, EstimatorSettings(paper_undistort="image")).process(frame).contacts[0]
+    assert abs(a.x_mm - b.x_mm) < 1.5 and abs(a.y_mm - b.y_mm) < 1.5 and abs(a.z_mm - b.z_mm) < 3.0
+
+
+def test_bad_frames_are_value_errors():
+    est = default_estimator()
+    with pytest.raises(ValueError, match="480, 640, 3"):
+        est.process(np.zeros((480, 640), np.uint8))
+    with pytest.raises(ValueError, match="uint8"):
+        est.process(np.zeros((480, 640, 3), np.float32))
+    with pytest.raises(ValueError, match="positive"):
+        est.with_contact_size(float("nan"))
