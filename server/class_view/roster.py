@@ -97,6 +97,12 @@ class ClassRoster:
         if kind == "status":
             device.status = {k: v for k, v in message.items() if k != "type"}
             device.last_status_s = now_s
+            # The heartbeat names the open session: a session it does not name is over (e.g. a
+            # trampoline restarted after a crash closes the one it left open, without a message).
+            if "session_id" in message and device.session is not None:
+                if message["session_id"] != device.session.get("session_id"):
+                    device.session = None
+                    device.jump_count = 0
         elif kind == "session":
             if message.get("state") == "open":
                 same = device.session is not None and device.session.get("session_id") == message.get("session_id")

@@ -62,6 +62,17 @@ def test_session_and_jump_count_live_between_session_messages():
     assert roster.snapshot(3.5)[0]["session"] is None
 
 
+def test_a_heartbeat_naming_no_session_ends_the_shown_one():
+    roster = ClassRoster()
+    roster.apply("a", session(3, jumps=5), 1.0)
+    roster.apply("a", {"type": "status", "session_id": 3}, 1.5)
+    assert roster.snapshot(1.5)[0]["session"]["jump_count"] == 5
+    roster.apply("a", {"type": "status"}, 1.6)  # a heartbeat that does not say keeps it
+    assert roster.snapshot(1.6)[0]["session"] is not None
+    roster.apply("a", {"type": "status", "session_id": None}, 2.0)  # restarted: the session was closed
+    assert roster.snapshot(2.0)[0]["session"] is None
+
+
 def test_raw_samples_bad_payloads_are_counted_not_raised():
     roster = ClassRoster()
     roster.apply_raw("a", "status", b"{not json", 0.0)

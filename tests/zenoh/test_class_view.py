@@ -80,7 +80,11 @@ def test_class_view_aggregates_links_and_sees_one_leave(class_view):
             beater = asyncio.create_task(beat())
             body = await poll(f"{base}/api/class", lambda b: len(b["trampolines"]) == 2
                               and all(t["online"] for t in b["trampolines"])
-                              and by_id(b)["t-a"]["session"] is not None)
+                              and by_id(b)["t-a"]["session"] is not None
+                              # the landing (index 2) counts before the figures (1) catch up
+                              and by_id(b)["t-a"]["session"]["jump_count"] == 2)
+            await asyncio.sleep(0.3)  # more session messages saying 1 arrive: the count stays
+            body = await poll(f"{base}/api/class", lambda b: True)
             tiles = by_id(body)
             assert tiles["t-a"]["session"]["user"] == "Ada"
             assert tiles["t-a"]["session"]["jump_count"] == 2
