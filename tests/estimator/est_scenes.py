@@ -62,3 +62,38 @@ def render(contacts=(), *, camera: CameraModel = CAMERA, mat_distance: float = M
     if noise > 0:
         img += np.random.default_rng(seed).normal(0.0, noise, img.shape)
     return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+def board_view(center_dir_deg: tuple[float, float], distance: float, tilt=(0.0, 0.0, 0.0), *,
+               camera: CameraModel = CAMERA, inner=(8, 5), square=30.0, noise=1.0, seed=0) -> np.ndarray:
+    """A grey (H, W) uint8 view of a checkerboard facing the camera, centred on the ray at
+    (off-axis angle, azimuth) degrees, ``distance`` mm away, then rotated by ``tilt`` (rotvec)."""
+    th, ph = np.radians(center_dir_deg[0]), np.radians(center_dir_deg[1])
+    centre_dir = np.array([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+    centre = distance * centre_dir
+    n = -centre_dir
+    ex = np.cross([0.0, 1.0, 0.0] if abs(n[1]) < 0.9 else [1.0, 0.0, 0.0], n)
+    ex /= np.linalg.norm(ex)
+    ey = np.cross(n, ex)
+    rot = rotation_matrix(tilt)
+    ex, ey, n = rot @ ex, rot @ ey, rot @ n
+    rays = _rays(camera)
+    denom = rays @ n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (centre @ n) / denom
+        q = t[..., None] * rays - centre
+    bx, by = q @ ex, q @ ey
+    cols, rows = inner[0] + 1, inner[1] + 1
+    half_w, half_h = cols * square / 2, rows * square / 2
+    on_board = (t > 0) & (np.abs(bx) < half_w + square * 0.6) & (np.abs(by) < half_h + square * 0.6)
+    in_squares = (np.abs(bx) < half_w) & (np.abs(by) < half_h)
+    with np.errstate(invalid="ignore"):
+        parity = (np.floor((bx + half_w) / square) + np.floor((by + half_h) / square)) % 2
+    img = np.full(rays.shape[:2], 90.0)
+    img[on_board] = 220.0
+    img[on_board & in_squares & (parity == 0)] = 30.0
+    angle = np.degrees(np.arccos(np.clip(rays[..., 2], -1, 1)))
+    img[angle > camera.max_angle_deg] = 0.0
+    img = cv2.GaussianBlur(img, (0, 0), 0.8)
+    img += np.random.default_rng(seed).normal(0, noise, img.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
