@@ -197,6 +197,7 @@ class LandingDetector:
                     seen[f] = seen.get(f, 0) + 1
         # a foot loaded in a single frame is a blip, unless it is the only one
         feet = [f for f in early if seen.get(f, 0) >= 2] or early[:1]
+        feet = sorted(feet, key=lambda f: -foot_depth.get(f, 0.0))[:2]  # a person has two feet
         order = {"left": 0, "right": 1, None: 2}
         feet.sort(key=lambda f: (order[side.get(f)], f))
         w = sum(x.depth for x in samples)

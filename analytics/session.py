@@ -4,7 +4,7 @@ symmetry, rhythm and fatigue (definitions in docs/analytics.md)."""
 from __future__ import annotations
 
 import math
-from bisect import bisect_left
+from bisect import bisect_left, bisect_right
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -139,7 +139,7 @@ class SessionTracker:
         duration = max(0.0, now_t_s - start)
         work_total = self._work[n - 1] if n else 0.0
         win = min(s.rolling_window_s, duration)
-        first_in_win = bisect_left(self._t, now_t_s - s.rolling_window_s, 0, n)
+        first_in_win = bisect_right(self._t, now_t_s - s.rolling_window_s, 0, n)
         in_win = n - first_in_win
         work_before = self._work[first_in_win - 1] if first_in_win else 0.0
         rolling_rate = 60.0 * in_win / win if win > 0 else 0.0

@@ -224,9 +224,6 @@ class StreamBuilder:
         self.t = takeoff
         self.cx, self.cy = float(np.clip(self.cx, -250, 250)), float(np.clip(self.cy, -250, 250))
         self._on_mat = True
-        if len(sides) == 1:  # the other foot comes down with the settling landing
-            other = "right" if sides[0] == "left" else "left"
-            self._stand_interval(other, self.t - contact_s / 2, self.t, self.stand_depth_mm)
         return self
 
     def _foot_at(self, side: str, t: float) -> tuple[float, float, float] | None:

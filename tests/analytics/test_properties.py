@@ -1,0 +1,92 @@
+"""Invariants of the analyzer over generated streams (hypothesis)."""
+
+from analytics_sequences import FPS, c
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from analytics import AnalyticsSettings, JumpAnalyzer, SessionTracker
+from analytics.synthetic import Noise, StreamBuilder
+
+S = AnalyticsSettings()
+
+contact = st.builds(
+    c,
+    st.floats(-500, 500),
+    st.floats(-500, 500),
+    st.floats(0, 200),
+    st.floats(0, 1),
+)
+frames = st.lists(st.lists(contact, max_size=3).map(tuple) | st.just(()), min_size=1, max_size=400)
+
+
+def check_invariants(stream):
+    a = JumpAnalyzer(FPS)
+    tracker = SessionTracker(70.0, start_t_s=0.0)
+    got = []
+    for k, f in enumerate(stream):
+        u = a.update(k, k / FPS, f)
+        assert len({x.id for x in u.feet}) == len(u.feet)
+        for L in u.landings:
+            assert 1 <= k - L.frame <= S.max_delay_frames
+            assert L.emitted_frame == k
+            got.append(L)
+            tracker.add(L)
+    assert [L.jump_index for L in got] == list(range(1, len(got) + 1))
+    assert all(x.frame < y.frame and x.t_s < y.t_s for x, y in zip(got, got[1:]))
+    for L in got:
+        assert L.feet in (1, 2) and len(L.foot_ids) == L.feet == len(L.sides)
+        assert L.depth_mm >= S.min_peak_depth_mm
+        assert S.min_flight_s / 2 <= L.flight_time_s <= S.max_flight_s
+        assert abs(L.t_s - L.frame / FPS) <= 0.5 / FPS + 1e-9
+    assert a.jump_count == len(got) == tracker.figures(len(stream) / FPS).jump_count
+    return got
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(frames)
+def test_any_contact_stream_keeps_the_invariants(stream):
+    check_invariants(stream)
+
+
+plan = st.lists(
+    st.one_of(
+        st.tuples(st.just("jumps"), st.integers(1, 6), st.floats(0.2, 0.6), st.floats(0.16, 0.35), st.sampled_from([1, 2])),
+        st.tuples(st.just("stand"), st.floats(0.2, 2.0)),
+        st.tuples(st.just("walk"), st.integers(2, 6)),
+        st.tuples(st.just("shift"), st.floats(1.0, 3.0)),
+        st.tuples(st.just("empty"), st.floats(1.5, 3.0)),
+    ),
+    min_size=1,
+    max_size=3,
+)
+
+
+def build(seed, steps, noise):
+    b = StreamBuilder(seed=seed).stand(0.5)
+    for step in steps:
+        if step[0] == "jumps":
+            b.jumps(step[1], flight_s=step[2], contact_s=step[3], feet=step[4], sd=0.0)
+        elif step[0] == "empty":
+            b.empty(step[1]).stand(0.5)
+        else:
+            getattr(b, step[0])(step[1])
+        b.stand(0.3)
+    return b.build(noise)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10**6), plan)
+def test_noise_free_sessions_count_every_jump_at_its_frame(seed, steps):
+    stream = build(seed, steps, Noise.none())
+    got = check_invariants([f for _, _, f in stream.frames])
+    assert len(got) == len(stream.landings)
+    for L, T in zip(got, stream.landings):
+        assert abs(L.frame - T.frame) <= 1
+        assert L.feet == T.feet
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10**6), plan)
+def test_nominal_noise_keeps_the_invariants(seed, steps):
+    stream = build(seed, steps, Noise())
+    check_invariants([f for _, _, f in stream.frames])
