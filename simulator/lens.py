@@ -1,0 +1,108 @@
+"""The simulator's own fisheye camera: Kannala-Brandt lens plus the mounting pose.
+
+Independent of estimator/ on purpose: the simulator is the "real world" the estimator is tested
+against, so it must not share code (and bugs) with the model being fitted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from simulator.scene import LensParams, MountParams
+
+
+def _rotation(axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    axis = axis / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle_rad) * k + (1 - math.cos(angle_rad)) * (k @ k)
+
+
+@dataclass(frozen=True)
+class FisheyeCamera:
+    """Lens intrinsics and mounting pose.
+
+    ``rotation`` (3, 3) and ``offset`` (3,) map a point of the nominal frame (X, Y, H) (mm) into the
+    camera frame: ``p_cam = rotation @ (p_nominal - offset)``; the camera frame has x along the
+    columns, y along the rows, z along the optical axis (up, toward the mat)."""
+
+    lens: LensParams
+    rotation: np.ndarray
+    offset: np.ndarray
+
+    @classmethod
+    def from_params(cls, lens: LensParams, mount: MountParams) -> "FisheyeCamera":
+        az = math.radians(mount.tilt_azimuth_deg)
+        tilt = _rotation(np.array([-math.sin(az), math.cos(az), 0.0]), math.radians(mount.tilt_deg))
+        yaw = _rotation(np.array([0.0, 0.0, 1.0]), math.radians(mount.yaw_deg))
+        return cls(lens, yaw @ tilt, np.asarray(mount.offset_mm, dtype=float))
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float]:
+        return (self.lens.k1, self.lens.k2, self.lens.k3, self.lens.k4)
+
+    def distort(self, theta: np.ndarray) -> np.ndarray:
+        """theta_d(theta) of the Kannala-Brandt polynomial, any shape."""
+        t2 = theta * theta
+        k1, k2, k3, k4 = self.coefficients
+        return theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+
+    def undistort(self, theta_d: np.ndarray) -> np.ndarray:
+        """Invert `distort` by Newton's method (monotonic over the valid range)."""
+        theta = np.array(theta_d, dtype=float, copy=True)
+        k1, k2, k3, k4 = self.coefficients
+        for _ in range(12):
+            t2 = theta * theta
+            f = theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d
+            df = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+            theta = theta - f / df
+        return theta
+
+    def project_camera(self, points: np.ndarray) -> np.ndarray:
+        """Camera-frame points (N, 3) -> pixels (N, 2); valid beyond 90 degrees off-axis."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        rho = np.hypot(p[:, 0], p[:, 1])
+        theta = np.arctan2(rho, p[:, 2])
+        scale = np.where(rho > 1e-12, self.distort(theta) / np.maximum(rho, 1e-12), 1.0 / np.maximum(p[:, 2], 1e-12))
+        return np.stack([self.lens.fx * p[:, 0] * scale + self.lens.cx, self.lens.fy * p[:, 1] * scale + self.lens.cy], axis=1)
+
+    def project_nominal(self, points: np.ndarray) -> np.ndarray:
+        """Nominal-frame points (N, 3) (X, Y, H) -> pixels (N, 2)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        return self.project_camera((p - self.offset) @ self.rotation.T)
+
+    def project_world(self, points: np.ndarray, mat_distance_mm: float) -> np.ndarray:
+        """World points (N, 3) (X, Y, Z; Z is the depth below the resting mat) -> pixels (N, 2)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        return self.project_nominal(np.stack([p[:, 0], p[:, 1], mat_distance_mm - p[:, 2]], axis=1))
+
+    def rays_camera(self, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (N, 2) -> (unit rays (N, 3) in the camera frame, theta (N,) off-axis angle)."""
+        px = np.asarray(pixels, dtype=float).reshape(-1, 2)
+        mx = (px[:, 0] - self.lens.cx) / self.lens.fx
+        my = (px[:, 1] - self.lens.cy) / self.lens.fy
+        theta_d = np.hypot(mx, my)
+        # Beyond the lens's range the polynomial means nothing: such pixels look straight back.
+        limit = math.radians(self.lens.max_theta_deg + 8.0)
+        beyond = theta_d > float(self.distort(np.array(limit)))
+        theta = np.where(beyond, math.pi, self.undistort(np.minimum(theta_d, float(self.distort(np.array(limit))))))
+        s = np.where(theta_d > 1e-12, np.sin(theta) / np.maximum(theta_d, 1e-12), 1.0)
+        return np.stack([mx * s, my * s, np.cos(theta)], axis=1), theta
+
+    def rays_nominal(self, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (N, 2) -> (unit rays (N, 3) in the nominal frame, theta (N,))."""
+        rays, theta = self.rays_camera(pixels)
+        return rays @ self.rotation, theta
+
+    def max_theta_rad(self) -> float:
+        return math.radians(self.lens.max_theta_deg)
+
+    def pixel_grid(self, supersample: int = 1) -> np.ndarray:
+        """Pixel centres (H*s, W*s, 2) of the image, sub-sampled ``supersample`` times per axis."""
+        s = supersample
+        u = (np.arange(self.lens.width * s) + 0.5) / s - 0.5
+        v = (np.arange(self.lens.height * s) + 0.5) / s - 0.5
+        uu, vv = np.meshgrid(u, v)
+        return np.stack([uu, vv], axis=-1)

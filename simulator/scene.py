@@ -1,0 +1,204 @@
+"""Scene parameters: every physical constant of the simulated trampoline, camera, room and sensor.
+
+One frozen dataclass per part, gathered in `SceneParams`. Every value has a default and a
+documented origin (docs/simulator.md, "Physical constants"). `scene_from_mapping` applies a
+nested override (from a JSON or TOML file) and rejects unknown keys with a message naming them.
+
+Frames and units: millimetres. The *nominal* frame has its origin at the lens centre as designed,
+X along the image columns, Y along the image rows and H up toward the mat (H = mat_distance - Z).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class LensParams:
+    """Kannala-Brandt fisheye intrinsics (OpenCV fisheye model): r = f * theta_d,
+    theta_d = theta (1 + k1 t^2 + k2 t^4 + k3 t^6 + k4 t^8), valid to ``max_theta_deg`` off-axis."""
+
+    width: int = 640
+    height: int = 480
+    fx: float = 124.0
+    fy: float = 124.3
+    cx: float = 322.6
+    cy: float = 241.3
+    k1: float = 0.021
+    k2: float = -0.0062
+    k3: float = 0.0011
+    k4: float = -0.0001
+    max_theta_deg: float = 110.0
+
+
+@dataclass(frozen=True)
+class MountParams:
+    """How the camera really sits relative to its design position (calibration must absorb it)."""
+
+    offset_mm: tuple[float, float, float] = (1.8, -1.2, 0.8)  # lens centre, nominal frame (X, Y, H)
+    tilt_deg: float = 1.3  # optical axis away from vertical
+    tilt_azimuth_deg: float = 40.0  # direction of that tilt in the X-Y plane
+    yaw_deg: float = 2.2  # rotation about the optical axis
+
+
+@dataclass(frozen=True)
+class TrampolineParams:
+    """Geometry and elasticity of a Jumping J6H130-like fitness trampoline."""
+
+    mat_distance_mm: float = 255.0  # lens to resting mat
+    mat_radius_mm: float = 470.0  # fabric radius where the bungees hook in (the fixed rim)
+    hem_width_mm: float = 28.0  # dark sewn webbing band at the fabric edge
+    frame_radius_mm: float = 655.0  # centre line of the frame tube
+    frame_tube_mm: float = 40.0
+    frame_above_mat_mm: float = 12.0
+    bungee_count: int = 36
+    bungee_width_mm: float = 11.0
+    leg_count: int = 6
+    leg_radius_mm: float = 625.0
+    leg_tube_mm: float = 32.0
+    lens_above_floor_mm: float = 18.0  # 285 mm frame height - 12 mm - 255 mm
+    # Centre stiffness for a foot-sized load (N/mm): 70 kg standing on two feet sinks ~56 mm.
+    centre_stiffness_n_per_mm: float = 12.3
+    stiffness_load_radius_mm: float = 80.0  # equivalent radius of the load the stiffness refers to
+    max_depth_mm: float = 195.0  # the fabric bottoms out on the camera fixture below this
+
+
+@dataclass(frozen=True)
+class LightParams:
+    """Room light, what the red fabric lets through, and the room seen beyond the rim.
+
+    Values are display-referred 8-bit levels (what the camera's ISP outputs), BGR order."""
+
+    variant: str = "default"  # "default" (daylight + ceiling lamps) or "other" (warm evening lamps)
+    mat_bgr: tuple[float, float, float] = (46.0, 54.0, 208.0)  # backlit red fabric at full light
+    under_bgr: tuple[float, float, float] = (7.0, 7.0, 11.0)  # floor bounce onto the underside
+    contact_transmission: float = 0.13  # light still reaching the camera through a pressed sole
+    penumbra_mm: float = 3.5  # soft edge of a contact (lateral scatter in the fabric)
+    hover_fade_mm: float = 170.0  # a raised foot's shadow fades with this height scale
+    hover_blur_per_mm: float = 0.30  # shadow blur grows by this many mm per mm of height
+    hover_strength: float = 0.55  # darkening of a foot's shadow just above the mat
+    body_shadow_strength: float = 0.16  # the jumper's body (or robot arm) above the mat
+    body_shadow_sigma_mm: float = 190.0
+    gradient_strength: float = 0.30  # smooth spatial variation of the light on the mat
+    gradient_azimuth_deg: float = 25.0  # where the window / brightest light is
+    weave_contrast: float = 0.07
+    weave_pitch_mm: float = 1.3
+    room_brightness: float = 1.0
+    warmth: float = 0.0  # 0 = daylight; 1 = tungsten (more red, less blue)
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """OV5647-class sensor behind the ISP, in 8-bit output levels."""
+
+    read_noise_dn: float = 1.6
+    shot_noise_gain: float = 0.22  # variance added per output level (photon noise after gain)
+    exposure_jitter: float = 0.012  # relative std of the auto-exposure / auto-gain per frame
+    exposure_correlation: float = 0.9  # AR(1) coefficient frame to frame
+    vignetting: float = 0.35  # relative fall-off at 90 degrees off axis (cos^4-like lens)
+    blur_sigma_px: float = 0.75
+    noise_bank_frames: int = 3
+
+
+@dataclass(frozen=True)
+class FootParams:
+    """A jumper's feet and body."""
+
+    foot_length_mm: float = 260.0
+    width_ratio: float = 0.38
+    stance_mm: float = 210.0  # foot centre to foot centre
+    mass_kg: float = 70.0
+
+
+@dataclass(frozen=True)
+class SceneParams:
+    """Everything the renderer and the jumper need. ``scene_seed`` fixes the room, the fabric
+    texture and the lighting layout (not the per-frame noise, which has its own seed)."""
+
+    lens: LensParams = field(default_factory=LensParams)
+    mount: MountParams = field(default_factory=MountParams)
+    trampoline: TrampolineParams = field(default_factory=TrampolineParams)
+    light: LightParams = field(default_factory=LightParams)
+    sensor: SensorParams = field(default_factory=SensorParams)
+    feet: FootParams = field(default_factory=FootParams)
+    scene_seed: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def other_lighting(scene: SceneParams, scene_seed: int | None = None) -> SceneParams:
+    """The same trampoline and camera under different light: warm evening lamps from another
+    side, dimmer (so the ISP gain and the noise are higher), a different room layout."""
+    light = replace(
+        scene.light,
+        variant="other",
+        gradient_azimuth_deg=scene.light.gradient_azimuth_deg + 145.0,
+        gradient_strength=0.42,
+        room_brightness=0.72,
+        warmth=0.8,
+        mat_bgr=(30.0, 44.0, 196.0),
+        body_shadow_strength=0.22,
+    )
+    sensor = replace(scene.sensor, read_noise_dn=2.3, shot_noise_gain=0.34, exposure_jitter=0.018)
+    seed = scene.scene_seed + 1000 if scene_seed is None else scene_seed
+    return replace(scene, light=light, sensor=sensor, scene_seed=seed)
+
+
+def _coerce(value: Any, current: Any, where: str) -> Any:
+    if dataclasses.is_dataclass(current):
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{where}: expected a table of settings, got {value!r}")
+        return _override(current, value, where)
+    if isinstance(current, bool) or isinstance(value, bool):
+        if type(value) is not type(current):
+            raise ValueError(f"{where}: expected {type(current).__name__}, got {value!r}")
+        return value
+    if isinstance(current, int):
+        if not isinstance(value, int):
+            raise ValueError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if isinstance(current, float):
+        if not isinstance(value, (int, float)):
+            raise ValueError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if isinstance(current, str):
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: expected a string, got {value!r}")
+        return value
+    if isinstance(current, tuple):
+        if not isinstance(value, (list, tuple)) or len(value) != len(current):
+            raise ValueError(f"{where}: expected {len(current)} numbers, got {value!r}")
+        return tuple(_coerce(v, c, f"{where}[{i}]") for i, (v, c) in enumerate(zip(value, current)))
+    raise ValueError(f"{where}: cannot set a value of this kind")  # pragma: no cover
+
+
+def _override(obj: Any, values: Mapping[str, Any], where: str) -> Any:
+    names = {f.name for f in fields(obj)}
+    changes = {}
+    for key, value in values.items():
+        if key not in names:
+            raise ValueError(f"{where}.{key}: unknown setting (known: {', '.join(sorted(names))})")
+        changes[key] = _coerce(value, getattr(obj, key), f"{where}.{key}")
+    return replace(obj, **changes)
+
+
+def scene_from_mapping(values: Mapping[str, Any], base: SceneParams | None = None) -> SceneParams:
+    """Apply a nested mapping such as ``{"trampoline": {"mat_distance_mm": 260}}`` to ``base``."""
+    scene = _override(base or SceneParams(), values, "scene")
+    if scene.light.variant not in ("default", "other"):
+        raise ValueError(f"scene.light.variant: must be 'default' or 'other', got {scene.light.variant!r}")
+    return scene
+
+
+def load_scene_file(path: Path, base: SceneParams | None = None) -> SceneParams:
+    """Read a JSON (``.json``) or TOML (anything else) scene override file."""
+    text = Path(path).read_text(encoding="utf-8")
+    data = json.loads(text) if str(path).endswith(".json") else tomllib.loads(text)
+    return scene_from_mapping(data, base)

@@ -1,0 +1,25 @@
+import numpy as np
+
+from simulator.live import SimulatedTrampoline
+
+
+def test_same_seed_same_frames_and_truth():
+    a, b = SimulatedTrampoline(seed=5), SimulatedTrampoline(seed=5)
+    for _ in range(3):
+        fa, fb = a.next_frame(), b.next_frame()
+        assert fa.index == fb.index and fa.truth == fb.truth
+        assert np.array_equal(fa.image, fb.image)
+    assert fa.image.shape == (480, 640, 3) and fa.image.dtype == np.uint8
+
+
+def test_different_seeds_differ():
+    a, b = SimulatedTrampoline(seed=1), SimulatedTrampoline(seed=2)
+    assert not np.array_equal(a.next_frame().image, b.next_frame().image)
+
+
+def test_frame_times_follow_fps():
+    sim = SimulatedTrampoline(seed=0, fps=60.0)
+    frames = [sim.next_frame() for _ in range(3)]
+    assert [f.index for f in frames] == [0, 1, 2]
+    assert np.allclose([f.t_s for f in frames], [0, 1 / 60, 2 / 60])
+    assert {t.foot for t in frames[0].truth} == {"left", "right"}
