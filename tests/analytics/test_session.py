@@ -143,3 +143,10 @@ def test_misuse():
         tr.add(landing(1.0))
     with pytest.raises(ValueError, match="now_t_s"):
         tr.figures(float("nan"))
+
+
+@pytest.mark.parametrize("height_mm,expected_met", [(50.0, 4.7), (150.0, 11.4)])
+def test_documented_sanity_figures(height_mm, expected_met):
+    # docs/analytics.md: bouncing at 120/min at these heights
+    work = 120 * energy.jump_work_j_per_kg(height_mm, 0.25)
+    assert energy.met(work, 60.0, 1.3) == pytest.approx(expected_met, abs=0.05)
