@@ -104,6 +104,8 @@ async def _fleet_zenoh(n: int, endpoint: str, hz: float, seconds: float, ready: 
         ready.write_text("ready")
         await _drive(buses, hz, seconds)
         await asyncio.sleep(0.5)  # let the last messages leave
+        dropped = sum(link.status()["dropped"] for link in links)
+        print(f"  (zenoh fleet: {dropped} contacts superseded in the links' bus queues)", flush=True)
     finally:
         for link in links:
             await link.close()
@@ -137,6 +139,8 @@ async def _fleet_ws(n: int, port: int, hz: float, seconds: float, ready: Path) -
         ready.write_text("ready")
         await _drive(list(buses.values()), hz, seconds)
         await asyncio.sleep(0.5)
+        print("  (websocket fleet: clients closed as too slow: "
+              f"{sum(h.closed_too_slow for h in hubs.values())})", flush=True)
     finally:
         server.should_exit = True
         await asyncio.wait_for(serving, 10.0)

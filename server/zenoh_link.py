@@ -208,7 +208,8 @@ class ZenohLink:
                 encoding=zenoh.Encoding.APPLICATION_JSON,
                 congestion_control=zenoh.CongestionControl.BLOCK if blocking else zenoh.CongestionControl.DROP,
                 reliability=zenoh.Reliability.RELIABLE,
-                express=mtype == "contacts",  # no batching delay on the live stream
+                # Not `express`: Zenoh batches only under back-pressure, so an idle link adds no
+                # delay, and a busy one (30 trampolines, 2 cores) sends fewer, fuller frames.
             )
         self._entities.append(session.declare_queryable(f"{self._prefix}/sessions/**", self._on_query))
         self._entities.append(session.liveliness().declare_token(f"{self._prefix}/alive"))
