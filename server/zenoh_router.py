@@ -32,6 +32,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     import zenoh
 
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     try:
         for endpoint in (*(args.listen or ()), *(args.connect or ())):
             check_endpoint(endpoint)
@@ -47,14 +50,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, zenoh.ZError) as exc:
         print(f"zenoh_router: error: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
     with session:
         locators = json.loads(config.get_json("listen/endpoints"))
         print(f"zenoh router {session.zid()} listening on {locators}", flush=True)
-        while not stop.wait(1.0):
-            pass
+        stop.wait()
     print("zenoh router stopped", flush=True)
     return 0
 

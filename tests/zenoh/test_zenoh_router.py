@@ -20,6 +20,10 @@ def test_router_relays_between_clients_and_stops_cleanly(free_port, processes):
     processes.start("router", [sys.executable, "scripts/zenoh_router.py", "--listen", endpoint,
                                "--no-multicast-scouting"], REPO)
 
+    deadline = time.monotonic() + 30.0
+    while "listening on" not in processes.log("router") and time.monotonic() < deadline:
+        time.sleep(0.05)
+
     async def main():
         settings = ZenohSettings(mode="client", connect=(endpoint,), multicast_scouting=False)
         bus = MessageBus()
