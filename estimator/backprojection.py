@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from estimator.ellipse import EllipseFits, fit_ellipses
@@ -51,6 +52,34 @@ def plane_points(rays: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np
     return rm[:, :2] / z[:, None], ok
 
 
+FEW_OUTLINES = 8  # up to this many, OpenCV's direct fit one by one beats the batched numpy fit
+
+
+def _few_ellipses(pts: np.ndarray, starts: np.ndarray) -> EllipseFits:
+    """Fitzgibbon's direct fit (``cv2.fitEllipseDirect``) per segment; ``rms`` is not computed
+    (NaN) on this per-frame path."""
+    n = starts.size
+    ends = np.append(starts[1:], pts.shape[0])
+    centre = np.zeros((n, 2))
+    major, minor, angle = np.zeros(n), np.zeros(n), np.zeros(n)
+    ok = np.zeros(n, bool)
+    for i in range(n):
+        seg = pts[starts[i] : ends[i]]
+        if seg.shape[0] < 5:
+            continue
+        mean = seg.mean(axis=0)
+        scale = 1000.0 / max(float(np.abs(seg - mean).max()), 1e-12)
+        (cx, cy), (a, b), deg = cv2.fitEllipseDirect(((seg - mean) * scale).astype(np.float32))
+        if not (np.isfinite(a) and np.isfinite(b) and a > 0 and b > 0):
+            continue
+        ang = np.radians(deg)
+        if b > a:
+            a, b, ang = b, a, ang + np.pi / 2
+        centre[i] = mean + np.array([cx, cy]) / scale
+        major[i], minor[i], angle[i], ok[i] = a / scale, b / scale, ang, True
+    return EllipseFits(centre, major, minor, angle, np.full(n, np.nan), ok)
+
+
 def plane_ellipses(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> EllipseFits:
     """One ellipse in the z = 1 mat plane per outline ``rays[starts[i]:starts[i+1]]``."""
     pts, ok = plane_points(rays, rotation)
@@ -65,6 +94,8 @@ def plane_ellipses(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -
             counts = np.bincount(seg[keep], minlength=starts.size)
         pts = pts[keep]
         starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    if starts.size <= FEW_OUTLINES:
+        return _few_ellipses(pts, starts)
     return fit_ellipses(pts, starts)
 
 

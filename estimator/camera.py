@@ -90,8 +90,9 @@ class CameraModel:
         t2 = theta * theta
         return theta * (1.0 + t2 * (self.k1 + t2 * (self.k2 + t2 * (self.k3 + t2 * self.k4))))
 
-    def undistort_angle(self, theta_d: np.ndarray, iterations: int = 8) -> np.ndarray:
-        """Invert :meth:`distort_angle` by Newton's method (radians, any shape)."""
+    def undistort_angle(self, theta_d: np.ndarray, iterations: int = 12) -> np.ndarray:
+        """Invert :meth:`distort_angle` by Newton's method (radians, any shape); stops once
+        the steps are below 1e-12 rad."""
         theta_d = np.asarray(theta_d, dtype=np.float64)
         theta = theta_d.copy()
         k1, k2, k3, k4 = self.k1, self.k2, self.k3, self.k4
@@ -100,8 +101,13 @@ class CameraModel:
             t2 = theta * theta
             f = theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d
             df = 1.0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
-            df = np.where(np.abs(df) < 1e-6, 1e-6, df)
-            theta = np.clip(theta - f / df, 0.0, limit)
+            df = np.maximum(df, 1e-6)  # theta_d(theta) increases over the valid range
+            step = f / df
+            theta -= step
+            np.maximum(theta, 0.0, out=theta)
+            np.minimum(theta, limit, out=theta)
+            if step.size == 0 or float(np.max(np.abs(step))) < 1e-12:
+                break
         return theta
 
     def project(self, points: np.ndarray) -> np.ndarray:

@@ -110,5 +110,8 @@ class PaperMeasurer:
             cx, cy, major, _, _ = ellipse_of_contour(und_pts)
             prime = pixel_to_prime(self.view, self.mat_distance_mm, self.contact_size_mm,
                                    cx, cy, major)
-            out.append(PaperContact(prime, image_ellipse(*e), float(area), 1.0))
+            # How well the region fills its ellipse: a foot or jig does, a lighting patch not.
+            fill = area / max(np.pi / 4 * e[2] * e[3], 1e-9) if raw_contour is not None else 1.0
+            out.append(PaperContact(prime, image_ellipse(*e), float(area),
+                                    float(np.clip(1.0 - abs(1.0 - fill) * 2.0, 0.0, 1.0))))
         return out

@@ -15,8 +15,6 @@ from estimator.ellipse import image_ellipse
 from estimator.paper import PaperMeasurer
 from estimator.shadow import MatRegion, ShadowFinder, ShadowParams, find_mat_region
 
-MAX_OUTLINE_POINTS = 96  # enough for a sub-pixel ellipse; more only costs time
-
 
 @dataclass(frozen=True, slots=True)
 class EstimatorSettings:
@@ -112,11 +110,8 @@ class Estimator:
             return ()
         out = []
         for s in finder.find(frame_bgr):
-            pts = s.outline
-            if pts.shape[0] > MAX_OUTLINE_POINTS:
-                pts = pts[np.linspace(0, pts.shape[0] - 1, MAX_OUTLINE_POINTS).astype(int)]
             out.append(Measurement(image_ellipse(*s.ellipse), s.area_px, s.confidence,
-                                   rays=self.camera.unproject(pts)))
+                                   rays=self.camera.unproject(s.outline)))
         return tuple(out)
 
     def locate(self, m: Measurement) -> np.ndarray:

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from estimator.ellipse import fit_ellipse
 from estimator.masks import bgr_to_yuv, trampoline_mask
 
 
@@ -96,10 +95,31 @@ class Shadow:
 
 
 _OFFSETS = np.arange(-3.0, 4.0)  # samples along each ray, pixels from the contour point
+_MAX_OUTLINE_POINTS = 96  # enough for a sub-pixel ellipse; more only costs time
+
+
+def _interp_matrix(n_out: int, start: float, step: float, n_in: int) -> np.ndarray:
+    """``(n_out, n_in)`` linear interpolation weights sampling a grid of ``n_in`` samples
+    (spacing 1) at positions ``start + k * step``, clamped at the ends."""
+    pos = np.clip(start + step * np.arange(n_out), 0.0, n_in - 1.0)
+    i0 = np.minimum(pos.astype(np.intp), max(n_in - 2, 0))
+    f = pos - i0
+    m = np.zeros((n_out, n_in))
+    rows = np.arange(n_out)
+    m[rows, i0] = 1.0 - f
+    if n_in > 1:
+        m[rows, i0 + 1] += f
+    return m
 
 
 class ShadowFinder:
-    """Finds contact shadows in frames, reusing its buffers (one instance per stream)."""
+    """Finds contact shadows in frames, reusing its buffers (one instance per stream).
+
+    Detection runs on a subsampled grid of the mat's red channel (every ``downscale``-th pixel):
+    lit envelope, candidate mask and blobs. Only each blob's neighbourhood is then looked at in
+    full resolution for the sub-pixel outline, so the per-frame cost hardly depends on the
+    frame size.
+    """
 
     def __init__(self, region: MatRegion, params: ShadowParams | None = None) -> None:
         if region.empty:
@@ -107,144 +127,170 @@ class ShadowFinder:
         self.region = region
         self.params = params or ShadowParams()
         p = self.params
-        h, w = region.mask.shape
-        self._red = np.zeros((h, w), np.uint8)
-        self._sw, self._sh = max(w // p.downscale, 1), max(h // p.downscale, 1)
-        small_mask = cv2.resize(region.mask, (self._sw, self._sh), interpolation=cv2.INTER_NEAREST)
-        self._inside_small = small_mask
-        self._outside_small = cv2.bitwise_not(small_mask)
-        self._small = np.zeros((self._sh, self._sw), np.uint8)
+        d = p.downscale
+        mask = region.mask
+        self._small_mask = np.ascontiguousarray(mask[::d, ::d])
+        sh, sw = self._small_mask.shape
+        self._outside_small = cv2.bitwise_not(self._small_mask)
+        self._small = np.zeros((sh, sw), np.uint8)
         self._tmp = np.zeros_like(self._small)
         self._env_small = np.zeros_like(self._small)
         self._thr_small = np.zeros_like(self._small)
-        k = max(3, int(round(p.envelope_kernel_px / p.downscale)) | 1)
+        self._cand_small = np.zeros_like(self._small)
+        k = max(3, int(round(p.envelope_kernel_px / d)) | 1)
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-        self._thr = np.zeros((h, w), np.uint8)
-        self._env = np.zeros((h, w), np.uint8)
-        self._cand = np.zeros((h, w), np.uint8)
         self._ring_k1 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
         self._ring_k2 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (19, 19))
 
     def find(self, frame_bgr: np.ndarray) -> list[Shadow]:
         """Contact shadows of ``frame_bgr (H, W, 3)`` uint8, largest first (maybe none)."""
         p = self.params
+        d = p.downscale
         x0, y0, x1, y1 = self.region.box
-        roi = frame_bgr[y0:y1, x0:x1]
-        cv2.extractChannel(roi, 2, dst=self._red)
-        cv2.resize(self._red, (self._sw, self._sh), dst=self._small, interpolation=cv2.INTER_AREA)
+        np.copyto(self._small, frame_bgr[y0:y1:d, x0:x1:d, 2])
         # A closing restricted to the mat: the dark outside must not enter the max, nor the
         # bright fill the min (else the lit level near the rim is wrong).
-        cv2.bitwise_and(self._small, self._inside_small, dst=self._small)
-        cv2.dilate(self._small, self._kernel, dst=self._tmp)
+        cv2.bitwise_and(self._small, self._small_mask, dst=self._tmp)
+        cv2.dilate(self._tmp, self._kernel, dst=self._tmp)
         cv2.max(self._tmp, self._outside_small, dst=self._tmp)
         cv2.erode(self._tmp, self._kernel, dst=self._env_small)
         cv2.threshold(self._env_small, p.min_lit_level, 0, cv2.THRESH_TOZERO, dst=self._thr_small)
         cv2.convertScaleAbs(self._thr_small, dst=self._thr_small, alpha=p.contact_ratio)
-        cv2.resize(self._thr_small, (self._red.shape[1], self._red.shape[0]), dst=self._thr,
-                   interpolation=cv2.INTER_LINEAR)
-        cv2.compare(self._red, self._thr, cv2.CMP_LT, dst=self._cand)
-        cv2.bitwise_and(self._cand, self.region.mask, dst=self._cand)
-        if cv2.countNonZero(self._cand) < p.min_area_px:
+        cv2.compare(self._small, self._thr_small, cv2.CMP_LT, dst=self._cand_small)
+        cv2.bitwise_and(self._cand_small, self._small_mask, dst=self._cand_small)
+        min_small = p.min_area_px / (d * d)
+        if cv2.countNonZero(self._cand_small) < min_small:
             return []
-        contours, _ = cv2.findContours(self._cand, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        blobs = [(cv2.contourArea(c), c) for c in contours if len(c) >= 8]
-        blobs = [b for b in blobs if b[0] >= p.min_area_px]
+        n, _, stats, centroids = cv2.connectedComponentsWithStats(self._cand_small, connectivity=8)
+        blobs = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= min_small]
         if not blobs:
             return []
-        blobs.sort(key=lambda b: -b[0])
-        cv2.resize(self._env_small, (self._red.shape[1], self._red.shape[0]), dst=self._env,
-                   interpolation=cv2.INTER_LINEAR)
+        blobs.sort(key=lambda i: -stats[i, cv2.CC_STAT_AREA])
         shadows = []
-        for area, contour in blobs[: p.max_contacts]:
-            shadow = self._outline(contour, area)
+        for i in blobs[: p.max_contacts]:
+            shadow = self._blob(frame_bgr, stats[i], centroids[i])
             if shadow is not None:
                 shadows.append(shadow)
+        shadows.sort(key=lambda s: -s.area_px)
         return shadows
 
-    def _levels(self, contour: np.ndarray) -> tuple[float, float] | None:
-        """(core, lit) ratio levels of one blob: its darkest decile and the lit ring around it."""
-        h, w = self._red.shape
-        bx, by, bw, bh = cv2.boundingRect(contour)
-        m = 12
-        xa, ya, xb, yb = max(bx - m, 0), max(by - m, 0), min(bx + bw + m, w), min(by + bh + m, h)
-        blob = np.zeros((yb - ya, xb - xa), np.uint8)
-        cv2.drawContours(blob, [contour], -1, 255, thickness=cv2.FILLED, offset=(-xa, -ya))
-        red = self._red[ya:yb, xa:xb]
-        env = self._env[ya:yb, xa:xb]
-        inside = blob > 0
-        ring = (cv2.dilate(blob, self._ring_k2) > 0) & ~(cv2.dilate(blob, self._ring_k1) > 0)
-        ring &= self.region.mask[ya:yb, xa:xb] > 0
-        ring &= self._cand[ya:yb, xa:xb] == 0
-        env_in = env[inside].astype(np.float32)
-        if env_in.size == 0 or np.count_nonzero(ring) < 8 or env_in.min() <= 0:
-            return None
-        ratio_in = red[inside].astype(np.float32) / env_in
-        env_ring = np.maximum(env[ring].astype(np.float32), 1.0)
-        ratio_ring = red[ring].astype(np.float32) / env_ring
-        k = max(ratio_in.size // 10, 1)
-        core = float(np.partition(ratio_in, k - 1)[:k].mean())
-        lit = float(np.median(ratio_ring))
-        return core, lit
-
-    def _outline(self, contour: np.ndarray, area: float) -> Shadow | None:
+    def _blob(self, frame_bgr: np.ndarray, stat: np.ndarray, centroid: np.ndarray) -> Shadow | None:
+        """The full-resolution look at one blob found on the subsampled grid."""
         p = self.params
-        levels = self._levels(contour)
+        d = p.downscale
+        x0, y0, x1, y1 = self.region.box
+        h, w = self.region.mask.shape
+        margin = 3 * d
+        bx, by = int(stat[cv2.CC_STAT_LEFT]) * d, int(stat[cv2.CC_STAT_TOP]) * d
+        bw, bh = int(stat[cv2.CC_STAT_WIDTH]) * d, int(stat[cv2.CC_STAT_HEIGHT]) * d
+        xa, ya = max(bx - margin, 0), max(by - margin, 0)
+        xb, yb = min(bx + bw + margin, w), min(by + bh + margin, h)
+        red = frame_bgr[y0 + ya : y0 + yb, x0 + xa : x0 + xb, 2].astype(np.float32)
+        sh, sw = self._env_small.shape
+        wy = _interp_matrix(yb - ya, ya / d, 1.0 / d, sh)
+        wx = _interp_matrix(xb - xa, xa / d, 1.0 / d, sw)
+        env = (wy @ self._env_small.astype(np.float64) @ wx.T).astype(np.float32)
+        if env.min() < p.min_lit_level * 0.5:
+            np.maximum(env, p.min_lit_level * 0.5, out=env)
+        ratio = red / env
+        mat = self.region.mask[ya:yb, xa:xb]
+        cand = ((ratio < p.contact_ratio) & (mat > 0)).astype(np.uint8)
+        contours, _ = cv2.findContours(cand, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not contours:
+            return None
+        # The contour of this blob: the one nearest the subsampled blob's centroid.
+        cx_s, cy_s = centroid[0] * d - xa, centroid[1] * d - ya
+        best, best_d = None, np.inf
+        for c in contours:
+            if len(c) < 8:
+                continue
+            m = cv2.moments(c)
+            if m["m00"] <= 0:
+                continue
+            dist = np.hypot(m["m10"] / m["m00"] - cx_s, m["m01"] / m["m00"] - cy_s)
+            if dist < best_d:
+                best, best_d, area, centre = c, dist, m["m00"], (m["m10"] / m["m00"], m["m01"] / m["m00"])
+        if best is None or area < p.min_area_px:
+            return None
+        levels = self._levels(best, ratio, cand, mat)
         if levels is None:
             return None
         core, lit = levels
         if core > p.max_core_ratio or lit - core < 0.2:
             return None
-        level = 0.5 * (core + lit)
-        pts = contour.reshape(-1, 2).astype(np.float64)
-        centre = pts.mean(axis=0)
-        d = pts - centre
-        norm = np.hypot(d[:, 0], d[:, 1])
-        keep = norm > 1.0
-        pts, d, norm = pts[keep], d[keep], norm[keep]
-        if pts.shape[0] < 8:
+        outline, valid_fraction = _iso_outline(best, np.asarray(centre), ratio, mat, 0.5 * (core + lit))
+        if outline.shape[0] < 8:
             return None
-        n = d / norm[:, None]
-        sx = pts[:, 0:1] + n[:, 0:1] * _OFFSETS
-        sy = pts[:, 1:2] + n[:, 1:2] * _OFFSETS
-        h, w = self._red.shape
-        inside_img = (sx >= 0) & (sx <= w - 1) & (sy >= 0) & (sy <= h - 1)
-        sxc = np.clip(sx, 0, w - 1.001)
-        syc = np.clip(sy, 0, h - 1.001)
-        red = _bilinear(self._red, sxc, syc)
-        env = np.maximum(_bilinear(self._env, sxc, syc), 1.0)
-        s = red / env
-        below = s < level
-        cross = below[:, :-1] & ~below[:, 1:]
-        # The crossing nearest the contour point (offset index 3), scanning outward from inside.
-        has = cross.any(axis=1)
-        first = np.argmax(cross, axis=1)
-        rows = np.arange(s.shape[0])
-        ok = has & below[:, 0] & inside_img.all(axis=1)
-        s0, s1 = s[rows, first], s[rows, first + 1]
-        frac = np.clip((level - s0) / np.where(s1 - s0 > 1e-9, s1 - s0, 1e-9), 0.0, 1.0)
-        t = _OFFSETS[first] + frac
-        out = np.stack([pts[:, 0] + n[:, 0] * t, pts[:, 1] + n[:, 1] * t], axis=1)
-        # Points whose edge lies on the mat's rim are the mask's edge, not the shadow's.
-        ix = np.clip(np.rint(out[:, 0]).astype(int), 0, w - 1)
-        iy = np.clip(np.rint(out[:, 1]).astype(int), 0, h - 1)
-        ok &= self.region.mask[iy, ix] > 0
-        valid_fraction = float(ok.mean())
-        out = out[ok]
-        if out.shape[0] < 8:
-            return None
-        fit = fit_ellipse(out)
-        if not fit.ok[0]:
-            return None
-        x0, y0 = self.region.box[0], self.region.box[1]
-        out[:, 0] += x0
-        out[:, 1] += y0
-        cx, cy = fit.centre[0] + (x0, y0)
-        rms = float(fit.rms[0])
+        (ecx, ecy), (ea, eb), edeg = cv2.fitEllipse(outline.astype(np.float32))
+        ang = np.radians(edeg)
+        if eb > ea:
+            ea, eb, ang = eb, ea, ang + np.pi / 2
+        # Fit residual: distance of the points from the fitted ellipse, roughly.
+        ca, sa = np.cos(ang), np.sin(ang)
+        dx, dy = outline[:, 0] - ecx, outline[:, 1] - ecy
+        u = (dx * ca + dy * sa) / max(ea / 2, 1e-6)
+        v = (-dx * sa + dy * ca) / max(eb / 2, 1e-6)
+        rms = float(np.sqrt(np.mean((np.sqrt(u * u + v * v) - 1.0) ** 2)) * np.sqrt(ea * eb) / 2)
+        outline[:, 0] += x0 + xa
+        outline[:, 1] += y0 + ya
         contrast = min(1.0, (lit - core) / 0.5)
         confidence = contrast * valid_fraction * float(np.exp(-rms / 1.5))
-        return Shadow(out, float(area), core, lit, float(np.clip(confidence, 0.0, 1.0)),
-                      (float(cx), float(cy), float(fit.major[0]), float(fit.minor[0]),
-                       float(fit.angle_rad[0])))
+        return Shadow(outline, float(area), core, lit, float(np.clip(confidence, 0.0, 1.0)),
+                      (float(ecx + x0 + xa), float(ecy + y0 + ya), float(ea), float(eb), float(ang)))
+
+    def _levels(self, contour: np.ndarray, ratio: np.ndarray, cand: np.ndarray,
+                mat: np.ndarray) -> tuple[float, float] | None:
+        """(core, lit) ratio levels of one blob: its darkest decile and the lit ring around it."""
+        blob = np.zeros(ratio.shape, np.uint8)
+        cv2.drawContours(blob, [contour], -1, 1, thickness=cv2.FILLED)
+        inside = blob > 0
+        ring = (cv2.dilate(blob, self._ring_k2) > 0) & ~(cv2.dilate(blob, self._ring_k1) > 0)
+        ring &= (mat > 0) & (cand == 0)
+        ratio_in = ratio[inside]
+        ratio_ring = ratio[ring]
+        if ratio_in.size == 0 or ratio_ring.size < 8:
+            return None
+        k = max(ratio_in.size // 10, 1)
+        core = float(np.partition(ratio_in, k - 1)[:k].mean())
+        lit = float(np.median(ratio_ring))
+        return core, lit
+
+
+def _iso_outline(contour: np.ndarray, centre: np.ndarray, ratio: np.ndarray, mat: np.ndarray,
+                 level: float) -> tuple[np.ndarray, float]:
+    """Sub-pixel points ``(M, 2)`` where ``ratio`` crosses ``level``, searched along rays from
+    ``centre`` through (up to ``_MAX_OUTLINE_POINTS``) contour pixels, and the fraction of rays
+    that found a crossing inside the mat."""
+    pts = contour.reshape(-1, 2).astype(np.float64)
+    if pts.shape[0] > _MAX_OUTLINE_POINTS:
+        pts = pts[np.linspace(0, pts.shape[0] - 1, _MAX_OUTLINE_POINTS).astype(np.intp)]
+    dvec = pts - centre
+    norm = np.hypot(dvec[:, 0], dvec[:, 1])
+    keep = norm > 1.0
+    pts, dvec, norm = pts[keep], dvec[keep], norm[keep]
+    if pts.shape[0] == 0:
+        return np.zeros((0, 2)), 0.0
+    n = dvec / norm[:, None]
+    sx = pts[:, 0:1] + n[:, 0:1] * _OFFSETS
+    sy = pts[:, 1:2] + n[:, 1:2] * _OFFSETS
+    h, w = ratio.shape
+    inside_img = ((sx >= 0) & (sx <= w - 1) & (sy >= 0) & (sy <= h - 1)).all(axis=1)
+    s = _bilinear(ratio, np.clip(sx, 0, w - 1.001), np.clip(sy, 0, h - 1.001))
+    below = s < level
+    cross = below[:, :-1] & ~below[:, 1:]
+    first = np.argmax(cross, axis=1)  # the first crossing going outward
+    rows = np.arange(s.shape[0])
+    ok = cross[rows, first] & below[:, 0] & inside_img
+    s0, s1 = s[rows, first], s[rows, first + 1]
+    gap = s1 - s0
+    frac = np.clip((level - s0) / np.where(gap > 1e-9, gap, 1e-9), 0.0, 1.0)
+    t = _OFFSETS[first] + frac
+    out = pts + n * t[:, None]
+    # Points whose edge lies on the mat's rim are the mask's edge, not the shadow's.
+    ix = np.clip(np.rint(out[:, 0]).astype(np.intp), 0, w - 1)
+    iy = np.clip(np.rint(out[:, 1]).astype(np.intp), 0, h - 1)
+    ok &= mat[iy, ix] > 0
+    return out[ok], float(ok.mean())
 
 
 def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -253,10 +299,10 @@ def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     y0 = y.astype(np.intp)
     fx = x - x0
     fy = y - y0
-    a = img[y0, x0].astype(np.float64)
-    b = img[y0, x0 + 1].astype(np.float64)
-    c = img[y0 + 1, x0].astype(np.float64)
-    d = img[y0 + 1, x0 + 1].astype(np.float64)
+    a = img[y0, x0]
+    b = img[y0, x0 + 1]
+    c = img[y0 + 1, x0]
+    d = img[y0 + 1, x0 + 1]
     top = a + (b - a) * fx
     bottom = c + (d - c) * fx
     return top + (bottom - top) * fy

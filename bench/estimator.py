@@ -1,0 +1,108 @@
+"""Per-frame cost of the estimator: default mode, paper mode, and a paper-literal baseline.
+
+The baseline is the paper's chain with the whole binary image undistorted (remapped) every
+frame, as Section II-B describes; paper mode undistorts only contour points; the default mode
+works on a subsampled grid of the mat region and looks at full resolution only around shadows.
+All three run in the same process on the same frames, interleaved frame by frame so that a busy
+machine slows them alike. Prints median and p99 ms per frame and the ratios.
+
+    nice taskset -c 1 .venv/bin/python bench/estimator.py [--capture DIR --camera camera.json]
+        [--frames 1000] [--distinct 60]
+
+Without ``--capture`` the frames come from the simulator's robot jig at random positions
+(the camera model is then the simulator's nominal lens, which is all a timing needs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from estimator.camera import CameraModel  # noqa: E402
+from estimator.correction import Correction  # noqa: E402
+from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
+
+
+def simulated_frames(count: int, seed: int) -> tuple[list[np.ndarray], CameraModel, float]:
+    from simulator.jig import RobotJig
+
+    jig = RobotJig(seed=seed)
+    lens = jig.scene.lens
+    camera = CameraModel(lens.fx, lens.fy, lens.cx, lens.cy, lens.k1, lens.k2, lens.k3, lens.k4,
+                         image_size=(lens.width, lens.height), max_angle_deg=lens.max_theta_deg)
+    rng = np.random.default_rng(seed)
+    frames = []
+    for _ in range(count):
+        r, a = 300.0 * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+        frames.append(jig.render(r * np.cos(a), r * np.sin(a), float(rng.uniform(0, 90))).image)
+    return frames, camera, jig.mat_distance_mm
+
+
+def capture_frames(folder: Path, count: int) -> list[np.ndarray]:
+    paths = sorted((folder / "frames").glob("*.png"))[:count]
+    if not paths:
+        raise SystemExit(f"{folder}: no frames/*.png")
+    return [cv2.imread(str(p), cv2.IMREAD_COLOR) for p in paths]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--capture", type=Path, help="a capture set folder (frames/*.png)")
+    ap.add_argument("--camera", type=Path, help="camera.json (with --capture)")
+    ap.add_argument("--frames", type=int, default=1000, help="frames timed per path (default 1000)")
+    ap.add_argument("--distinct", type=int, default=60, help="distinct frames, cycled (default 60)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--opencv-threads", type=int, default=1,
+                    help="cv2.setNumThreads (default 1: the one-core figure)")
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(args.opencv_threads)
+    if args.capture:
+        if not args.camera:
+            raise SystemExit("--capture needs --camera")
+        camera = CameraModel.from_dict(json.loads(args.camera.read_text()))
+        frames = capture_frames(args.capture, args.distinct)
+        scene = args.capture / "scene.json"
+        distance = json.loads(scene.read_text()).get("mat_distance_mm", 255.0) if scene.exists() else 255.0
+    else:
+        frames, camera, distance = simulated_frames(args.distinct, args.seed)
+    paths = {
+        "default": Estimator(camera, Correction.nominal("default", distance, 100.0)),
+        "paper": Estimator(camera, Correction.nominal("paper", distance, 100.0)),
+        "baseline": Estimator(camera, Correction.nominal("paper", distance, 100.0),
+                              EstimatorSettings(paper_undistort="image")),
+    }
+    times = {name: np.zeros(args.frames) for name in paths}
+    found = dict.fromkeys(paths, 0)
+    for est in paths.values():  # warm-up: mat region, buffers, caches
+        for f in frames[:5]:
+            est.process(f)
+    for i in range(args.frames):
+        frame = frames[i % len(frames)]
+        for name, est in paths.items():
+            t0 = time.perf_counter_ns()
+            result = est.process(frame)
+            times[name][i] = (time.perf_counter_ns() - t0) / 1e6
+            found[name] += bool(result.contacts)
+    print(f"{args.frames} frames per path ({len(frames)} distinct, 640x480), "
+          f"cv2 threads {args.opencv_threads}")
+    print(f"{'path':<10} {'median ms':>10} {'p99 ms':>8} {'frames with contact':>20}")
+    med = {}
+    for name, t in times.items():
+        med[name] = float(np.median(t))
+        print(f"{name:<10} {med[name]:>10.3f} {np.percentile(t, 99):>8.3f} {found[name]:>20}")
+    print(f"baseline / default = {med['baseline'] / med['default']:.1f}x; "
+          f"paper / default = {med['paper'] / med['default']:.1f}x; "
+          f"baseline / paper = {med['baseline'] / med['paper']:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
