@@ -183,3 +183,83 @@ def test_real_process_prints_one_line_and_exits_2(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "missing: no such folder" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+# --- frames, met while estimating or fitting (needs the estimator) ---
+
+@pytest.fixture
+def correction_file(tmp_path):
+    from estimator.correction import Correction
+    from trampoline.calibration_files import save_correction
+
+    path = tmp_path / "correction.json"
+    save_correction(path, Correction.nominal("default", 250.0, 100.0))
+    return path
+
+
+def _cv2():
+    import cv2
+
+    return cv2
+
+
+def _estimate(capsys, capture_dir, camera_file, correction_file, out):
+    return run_cli(capsys, "estimate", capture_dir, "--camera", camera_file, "--correction", correction_file, "-o", out)
+
+
+@pytest.mark.parametrize(
+    "damage, problem",
+    [
+        (lambda p, f: write_png(p, f[:, :, 2]), "grey image (1 channel)"),
+        (lambda p, f: write_png(p, f[:400, :600]), "image is 600x400, expected 640x480"),
+        (lambda p, f: p.write_bytes(p.read_bytes()[:3000]), "corrupt PNG"),
+        (lambda p, f: p.write_bytes(b"not an image at all"), "not a PNG file"),
+        (lambda p, f: _cv2().imwrite(str(p), f.astype(np.uint16) * 256), "uint16 pixels, expected 8-bit"),
+    ],
+)
+def test_bad_frame_while_estimating(capsys, capture_dir, camera_file, correction_file, tmp_path, red_frame,
+                                    damage, problem):
+    path = capture_dir / "frames" / "000001.png"
+    damage(path, red_frame())
+    out = tmp_path / "e.csv"
+    code, err = _estimate(capsys, capture_dir, camera_file, correction_file, out)
+    assert_one_line_error(code, err, "000001.png", problem)
+    assert not out.exists() and not list(tmp_path.glob(".e.csv*"))
+
+
+def test_bad_frame_while_fitting(capsys, capture_dir, camera_file, tmp_path):
+    (capture_dir / "frames" / "000000.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    out = tmp_path / "k.json"
+    code, err = run_cli(capsys, "fit-correction", capture_dir, "--camera", camera_file, "-o", out)
+    assert_one_line_error(code, err, "000000.png", "corrupt PNG")
+    assert not out.exists()
+
+
+def test_correction_file_of_another_version(capsys, capture_dir, camera_file, correction_file, tmp_path):
+    data = json.loads(correction_file.read_text())
+    correction_file.write_text(json.dumps({**data, "version": 0}))
+    code, err = _estimate(capsys, capture_dir, camera_file, correction_file, tmp_path / "e.csv")
+    assert_one_line_error(code, err, "correction.json", "version 0 is not supported")
+
+
+def test_camera_for_another_image_size(capsys, capture_dir, camera_file, correction_file, tmp_path):
+    _camera_variant(camera_file, image_size=[1280, 960])
+    code, err = _estimate(capsys, capture_dir, camera_file, correction_file, tmp_path / "e.csv")
+    assert_one_line_error(code, err, "camera.json", "calibrated for 1280x960")
+
+
+def test_fit_needs_mat_distance_and_rejects_bad_flags(capsys, capture_dir, camera_file, tmp_path):
+    (capture_dir / "scene.json").unlink()
+    out = tmp_path / "k.json"
+    code, err = run_cli(capsys, "fit-correction", capture_dir, "--camera", camera_file, "-o", out)
+    assert_one_line_error(code, err, "scene.json", "no mat_distance_mm; give --mat-distance-mm")
+    code, err = run_cli(capsys, "fit-correction", capture_dir, "--camera", camera_file, "--mat-distance-mm", "nan",
+                        "--contact-size-mm", "100", "-o", out)
+    assert_one_line_error(code, err, "--mat-distance-mm", "finite number > 0")
+
+
+def test_fit_with_too_few_contacts_is_refused(capsys, capture_dir, camera_file, tmp_path):
+    out = tmp_path / "k.json"
+    code, err = run_cli(capsys, "fit-correction", capture_dir, "--camera", camera_file, "-o", out)
+    assert_one_line_error(code, err, "set")
+    assert not out.exists()

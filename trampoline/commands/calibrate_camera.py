@@ -40,40 +40,27 @@ def calibrate_board_set(board_dir: Path):
     return boards, result
 
 
-def calibration_report(result) -> dict:
-    """The calibration's figures as a JSON-ready dict (stored beside the model in the camera file)."""
-    report = {"rms_px": float(result.rms_px), "used": [int(i) for i in result.used],
-              "skipped": [[int(i), str(why)] for i, why in result.skipped]}
-    for name in ("coverage", "coverage_fraction", "max_off_axis_deg"):
-        value = getattr(result, name, None)
-        if isinstance(value, (int, float)):
-            report[name] = float(value)
-    return report
-
-
 def run(args: argparse.Namespace) -> int:
     from trampoline.calibration_files import camera_to_dict
     from trampoline.json_file import write_json_atomic
 
     boards, result = calibrate_board_set(args.board_dir)
     names = [p.name for p in boards.paths]
-    report = calibration_report(result)
     print(f"views: {len(names)} found, {len(result.used)} used, {len(result.skipped)} skipped")
     for i, why in result.skipped:
         print(f"  skipped {names[i]}: {why}")
-    print(f"RMS reprojection error: {result.rms_px:.3f} px")
-    summary = getattr(result, "coverage_summary", None)
-    if callable(summary):
-        print(f"field-of-view coverage: {summary()}")
-    elif "coverage" in report or "coverage_fraction" in report:
-        print(f"field-of-view coverage: {100 * report.get('coverage', report.get('coverage_fraction', 0.0)):.0f} % of the image circle")
-    if "max_off_axis_deg" in report:
-        print(f"largest off-axis angle seen: {report['max_off_axis_deg']:.1f} deg")
+    print(f"RMS reprojection error: {result.rms_px:.3f} px over {len(result.used)} views")
+    print(f"field-of-view coverage: {100 * result.circle_coverage:.0f} % of the image circle covered by used boards; "
+          f"corners reached {result.max_off_axis_deg:.1f} deg off-axis")
     cam = result.camera
     print(f"camera: fx={cam.fx:.2f} fy={cam.fy:.2f} cx={cam.cx:.2f} cy={cam.cy:.2f} "
-          f"k=({cam.k1:.4f}, {cam.k2:.4f}, {cam.k3:.4f}, {cam.k4:.4f})")
+          f"k=({cam.k1:.5f}, {cam.k2:.5f}, {cam.k3:.5f}, {cam.k4:.5f})")
     data = camera_to_dict(cam)
+    report = result.to_dict()
+    for entry in report.get("skipped", []):
+        entry["file"] = names[entry["index"]]
+    report["files"] = names
     data["calibration"] = report
     write_json_atomic(args.output, data)
-    print(f"wrote {args.output}", file=sys.stderr)
+    print(f"wrote {args.output}")
     return 0

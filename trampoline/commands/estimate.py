@@ -46,26 +46,16 @@ def check_camera_matches(camera, camera_path: Path, frame_size: tuple[int, int])
         raise InputError(f"{camera_path}: calibrated for {w}x{h} images, the frames are {frame_size[0]}x{frame_size[1]}")
 
 
-def run(args: argparse.Namespace) -> int:
-    import math
+def estimate_to_csv(capture, estimator, output: Path, label: str = "estimate") -> int:
+    """Run ``estimator`` on every frame of ``capture`` and write the estimates CSV atomically;
+    returns the number of contacts found. A progress bar is drawn when stderr is a terminal."""
     import os
 
-    from trampoline.calibration_files import load_camera, load_correction
-    from trampoline.capture_set import FRAME_SIZE, open_capture_set
-    from trampoline.errors import InputError
     from trampoline.estimates_csv import EstimatesWriter
     from trampoline.progress import ProgressBar
 
-    camera = load_camera(args.camera)
-    correction = load_correction(args.correction)
-    capture = open_capture_set(args.capture_set)
-    check_camera_matches(camera, args.camera, FRAME_SIZE)
-    size = args.contact_size_mm if args.contact_size_mm is not None else capture.scene.contact_size_mm
-    if size is not None and (not math.isfinite(size) or size <= 0):
-        raise InputError(f"--contact-size-mm: must be a finite number > 0, got {size}")
-    estimator = build_estimator(camera, correction, size)
-    bar = ProgressBar(len(capture.frame_ids), "estimate")
-    tmp = args.output.with_name(f".{args.output.name}.part")
+    bar = ProgressBar(len(capture.frame_ids), label)
+    tmp = output.with_name(f".{output.name}.part")
     contacts = 0
     try:
         with tmp.open("w", newline="", encoding="utf-8") as handle:
@@ -75,9 +65,28 @@ def run(args: argparse.Namespace) -> int:
                 writer.write_frame(frame, result.contacts)
                 contacts += len(result.contacts)
                 bar.update(n)
-        os.replace(tmp, args.output)
+        os.replace(tmp, output)
     finally:
         bar.close()
         tmp.unlink(missing_ok=True)
+    return contacts
+
+
+def run(args: argparse.Namespace) -> int:
+    import math
+
+    from trampoline.calibration_files import load_camera, load_correction
+    from trampoline.capture_set import FRAME_SIZE, open_capture_set
+    from trampoline.errors import InputError
+
+    camera = load_camera(args.camera)
+    correction = load_correction(args.correction)
+    capture = open_capture_set(args.capture_set)
+    check_camera_matches(camera, args.camera, FRAME_SIZE)
+    size = args.contact_size_mm if args.contact_size_mm is not None else capture.scene.contact_size_mm
+    if size is not None and (not math.isfinite(size) or size <= 0):
+        raise InputError(f"--contact-size-mm: must be a finite number > 0, got {size}")
+    estimator = build_estimator(camera, correction, size)
+    contacts = estimate_to_csv(capture, estimator, args.output)
     print(f"{len(capture.frame_ids)} frames, {contacts} contacts -> {args.output}")
     return 0
