@@ -49,6 +49,7 @@ class Session:
     fps: float
     frames: Sequence[tuple[int, float, tuple[Contact, ...]]]
     truth: Sequence[TruthLanding]
+    score_until: int | None = None  # detections after this frame are not scored (truth leaves them out)
 
 
 def analyzer_detect(s: Session) -> list[Detection]:
@@ -116,7 +117,7 @@ def report(label: str, sessions: Sequence[Session], detect) -> dict[str, float]:
     t0 = time.perf_counter()
     n_frames = 0
     for s in sessions:
-        det = detect(s)
+        det = [d for d in detect(s) if s.score_until is None or d.frame <= s.score_until]
         n_frames += len(s.frames)
         pairs = match(det, s.truth)
         n_det += len(det)
@@ -197,17 +198,42 @@ def read_sim_session(folder: Path, noise: Noise, seed: int) -> Session:
     fps = float(json.loads((folder / "scene.json").read_text())["fps"])
     rng = np.random.default_rng(seed)
     per_frame: dict[int, tuple[float, list[Contact]]] = {}
+    # signed height of the body's lowest point: the lowest sole's height in flight, minus the
+    # deepest deflection in contact; its zero crossings are the sub-frame touchdowns and take-offs
+    level: dict[int, float] = {}
     e = Ellipse(320.0, 240.0, 60.0, 30.0, 0.0)
     with (folder / "frames.csv").open() as fh:
         for row in csv.DictReader(fh):
             k = int(row["frame"])
             t, lst = per_frame.setdefault(k, (float(row["t_s"]), []))
-            if row["in_contact"].strip().lower() in ("1", "true") and rng.random() >= noise.p_lost_contact:
+            down = row["in_contact"].strip().lower() in ("1", "true")
+            here = -float(row["z_mm"]) if down else float(row.get("height_mm") or 0.0)
+            level[k] = min(level.get(k, math.inf), here)  # a foot down wins (negative)
+            if down and rng.random() >= noise.p_lost_contact:
                 z = max(0.0, float(row["z_mm"]) + rng.normal(0, noise.z_sd_mm))
                 lst.append(Contact(float(row["x_mm"]) + rng.normal(0, noise.xy_sd_mm),
                                    float(row["y_mm"]) + rng.normal(0, noise.xy_sd_mm), z, 2000 + 20 * z, 0.9, e))
     frames = [(k, per_frame[k][0], tuple(sorted(per_frame[k][1], key=lambda c: -c.area_px))) for k in sorted(per_frame)]
-    return Session(folder.name, fps, frames, read_truth(folder / "landings.csv", fps))
+    truth = read_truth(folder / "landings.csv", fps)
+    lv = np.array([level[k] for k in sorted(level)])
+    refined = []
+    for g in truth:
+        k1 = g.frame
+        while k1 > 0 and lv[k1 - 1] <= 0:
+            k1 -= 1  # first contact frame of the phase
+        k0 = k1 - 1
+        while k0 > 0 and lv[k0] > 0:
+            k0 -= 1  # last contact frame of the phase before
+        if k0 <= 0 or lv[k1 - 1] <= 0:
+            refined.append(g)
+            continue
+        down = (k1 - 1 + lv[k1 - 1] / (lv[k1 - 1] - lv[k1])) / fps
+        up = (k0 + -lv[k0] / (lv[k0 + 1] - lv[k0])) / fps
+        flight = down - up
+        refined.append(TruthLanding(g.frame, g.t_s, g.x_mm, g.y_mm, g.depth_mm, g.feet, flight, g.contact_time_s,
+                                    jump_height_mm(flight)))
+    last_free = max((k for k in range(len(lv)) if lv[k] > 0), default=len(lv) - 1)
+    return Session(folder.name, fps, frames, refined, score_until=last_free)
 
 
 def read_truth(path: Path, fps: float) -> list[TruthLanding]:
@@ -222,7 +248,7 @@ def read_truth(path: Path, fps: float) -> list[TruthLanding]:
             out.append(TruthLanding(int(row["frame"]), f("t_peak_s") or float(row["t_s"]), float(row["x_mm"]),
                                     float(row["y_mm"]), float(row["depth_mm"]), int(row["feet"]),
                                     flight if flight is not None else float("nan"), f("contact_time_s"),
-                                    f("jump_height_mm") or (jump_height_mm(flight) if flight else float("nan"))))
+                                    jump_height_mm(flight) if flight else float("nan")))
     return out
 
 
