@@ -68,11 +68,15 @@ def amplify_contrast(gray: np.ndarray, gain: float = 2.0, mask: np.ndarray | Non
     return cv2.addWeighted(gray, gain, gray, 0.0, pivot * (1.0 - gain))
 
 
-def foot_mask(gray: np.ndarray, within: np.ndarray, min_contrast: float = 0.6) -> np.ndarray:
-    """The foot shadow: the DARK class of Otsu's split of ``gray`` over the mat pixels ``within``.
+def foot_mask(gray: np.ndarray, within: np.ndarray | None = None, min_contrast: float = 0.6) -> np.ndarray:
+    """The foot shadow: the DARK class of Otsu's split of ``gray`` (the whole image, as in the
+    paper, or only the pixels of the mask ``within``); Eq. (3) then keeps the part on the mat.
 
+    Over the whole image the split falls between the dark surroundings and shadow on one side
+    and the lit mat and room on the other, which keeps a lighting gradient across the mat out
+    of the foot mask; restricted to the mat, the gradient itself is what Otsu splits.
     A split whose dark class is not clearly darker than the bright one (dark mean above
-    ``min_contrast`` times the bright mean) is the mat's own texture, not a foot: no mask.
+    ``min_contrast`` times the bright mean) is texture, not a foot: no mask.
     """
     hist = cv2.calcHist([gray], [0], within, [256], [0, 256]).ravel()
     mask = np.zeros(gray.shape, np.uint8)

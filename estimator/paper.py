@@ -60,7 +60,7 @@ class PaperMeasurer:
     """The paper's chain for one camera; ``measure`` returns the shadows, largest first."""
 
     def __init__(self, camera: CameraModel, mat_distance_mm: float, contact_size_mm: float, *,
-                 gain: float = 2.0, min_area_px: float = 40.0, undistort: str = "points",
+                 gain: float = 2.0, min_area_px: float = 150.0, undistort: str = "points",
                  max_contacts: int = 4) -> None:
         if undistort not in ("points", "image"):
             raise ValueError(f"PaperMeasurer: undistort must be 'points' or 'image', got {undistort!r}")
@@ -84,7 +84,7 @@ class PaperMeasurer:
         if not mat.any():
             return mat
         amplified = amplify_contrast(gray_adjusted(yuv), self.gain, mat)
-        return contact_mask(foot_mask(amplified, mat), mat)
+        return contact_mask(foot_mask(amplified), mat)
 
     def measure(self, frame_bgr: np.ndarray) -> list[PaperContact]:
         dst = self.masks(frame_bgr)

@@ -25,7 +25,7 @@ class EstimatorSettings:
     shadow: ShadowParams = field(default_factory=ShadowParams)
     mat_refresh_frames: int = 300
     paper_gain: float = 2.0
-    paper_min_area_px: float = 40.0
+    paper_min_area_px: float = 150.0  # the mask's rim leaves blobs of up to ~100 px
     paper_undistort: str = "points"
 
 
