@@ -36,32 +36,37 @@ class TrackedContact:
 
 
 def assign(cost: Sequence[Sequence[float]], gate: Sequence[float]) -> list[tuple[int, int]]:
-    """Minimum-cost matching of rows (feet) to columns (contacts) within each row's gate.
+    """Best matching of rows (feet) to columns (contacts) within each row's gate.
 
-    Matching row i to column j saves ``1 - cost[i][j] / gate[i]``: the result has the most
-    matches, then the closest ones relative to each gate (a foot seen last frame, with a tight
-    gate, wins over one unseen for long at the same distance). Exact (depth-first over
-    the gated pairs), which is cheap for the few feet and contacts of a frame.
+    ``cost[i][j]`` is a distance and ``gate[i]`` the row's gate, taken as three standard
+    deviations of where the foot may be now. Among the matchings with the most pairs, the one
+    with the smallest negative log-likelihood ``sum(0.5 (d / sigma)^2 + 2 ln sigma)`` wins: a foot
+    seen a moment ago (small sigma) beats one unseen for long at a similar distance. Exact
+    (depth-first over the gated pairs), cheap for the few feet and contacts of a frame.
     Returns the matched (row, column) pairs.
     """
     options = [[j for j, d in enumerate(row) if d <= gate[i]] for i, row in enumerate(cost)]
     best: list[tuple[int, int]] = []
-    best_saving = -1.0
+    best_score = (-1, 0.0)
 
-    def search(i: int, used: frozenset[int], saving: float, picked: list[tuple[int, int]]) -> None:
-        nonlocal best, best_saving
+    def nll(i: int, j: int) -> float:
+        sigma = max(gate[i], 1e-6) / 3.0
+        return 0.5 * (cost[i][j] / sigma) ** 2 + 2.0 * math.log(sigma)
+
+    def search(i: int, used: frozenset[int], n: int, total: float, picked: list[tuple[int, int]]) -> None:
+        nonlocal best, best_score
         if i == len(options):
-            if saving > best_saving + 1e-12:
-                best_saving, best = saving, list(picked)
+            if n > best_score[0] or (n == best_score[0] and total < best_score[1] - 1e-12):
+                best_score, best = (n, total), list(picked)
             return
         for j in options[i]:
             if j not in used:
                 picked.append((i, j))
-                search(i + 1, used | {j}, saving + 1.0 - cost[i][j] / gate[i], picked)
+                search(i + 1, used | {j}, n + 1, total + nll(i, j), picked)
                 picked.pop()
-        search(i + 1, used, saving, picked)
+        search(i + 1, used, n, total, picked)
 
-    search(0, frozenset(), 0.0, [])
+    search(0, frozenset(), 0, 0.0, [])
     return best
 
 

@@ -45,6 +45,7 @@ class _Phase:
     prev_t: float | None  # time of the unloaded frame before the first sample (None: stream start)
     samples: list[_Sample] = field(default_factory=list)
     next_t: float | None = None  # time of the first unloaded frame after the last sample
+    last_loaded_t: float = 0.0
     peak: int = 0
     emitted: bool = False
     foot_first_t: dict[int, float] = field(default_factory=dict)
@@ -97,6 +98,8 @@ class LandingDetector:
         self._last_contact: _Contact | None = None
         self._last_t: float | None = None
         self._count = 0
+        # foot id -> (depth, consecutive loaded frames, last loaded frame)
+        self._runs: dict[int, tuple[float, int, int]] = {}
 
     @property
     def count(self) -> int:
@@ -106,20 +109,23 @@ class LandingDetector:
     def update(self, frame: int, t_s: float, contacts: Sequence[TrackedContact]) -> tuple[Landing, ...]:
         s = self._s
         loaded = [c for c in contacts if c.z_mm >= s.flight_depth_mm]
+        complete = self._complete(frame, loaded)
         phase = self._phase
         if loaded:
             if phase is None:
                 phase = self._phase = _Phase(prev_t=self._last_t)
             phase.next_t = None
-            phase.samples.append(self._sample(frame, t_s, loaded))
-            for c in loaded:
-                phase.foot_first_t.setdefault(c.foot_id, t_s)
-            if not phase.emitted and phase.samples[-1].depth > phase.samples[phase.peak].depth:
-                phase.peak = len(phase.samples) - 1
+            phase.last_loaded_t = t_s
+            if complete or not phase.samples:
+                phase.samples.append(self._sample(frame, t_s, loaded))
+                for c in loaded:
+                    phase.foot_first_t.setdefault(c.foot_id, t_s)
+                if not phase.emitted and phase.samples[-1].depth > phase.samples[phase.peak].depth:
+                    phase.peak = len(phase.samples) - 1
         elif phase is not None:
             if phase.next_t is None:
                 phase.next_t = t_s
-            if t_s - phase.samples[-1].t > s.min_flight_s:
+            if t_s - phase.last_loaded_t > s.min_flight_s:
                 self._close(phase)
                 phase = self._phase = None
         self._last_t = t_s
@@ -127,6 +133,24 @@ class LandingDetector:
             return ()
         landing = self._confirm(phase, frame)
         return () if landing is None else (landing,)
+
+    def _complete(self, frame: int, loaded: Sequence[TrackedContact]) -> bool:
+        """False when a foot that was pressing the mat deep in the frames before is missing now:
+        the deepest contact of such a frame is not the body's depth (a drop-out, not a turn)."""
+        s = self._s
+        runs = self._runs
+        here = {c.foot_id for c in loaded}
+        missing = any(
+            f not in here and run >= 2 and z >= 2 * s.flight_depth_mm
+            for f, (z, run, _) in runs.items()
+        )
+        for c in loaded:
+            prev = runs.get(c.foot_id)
+            run = prev[1] + 1 if prev is not None and prev[2] == frame - 1 else 1
+            runs[c.foot_id] = (c.z_mm, run, frame)
+        for f in [f for f, (_, _, last) in runs.items() if frame - last > s.hold_frames]:
+            del runs[f]
+        return not missing
 
     @staticmethod
     def _sample(frame: int, t_s: float, loaded: Sequence[TrackedContact]) -> _Sample:
