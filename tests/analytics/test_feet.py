@@ -86,3 +86,8 @@ def test_smoothing_lags_little():
     tr.update(0, 0.0, (c(0, 0, 40),))
     feet, tracked = tr.update(1, 1 / FPS, (c(10, 0, 40),))
     assert feet[0].x_mm == pytest.approx(5.0) and tracked[0].x_mm == 10.0
+
+
+def test_a_foot_seen_a_moment_ago_wins_over_one_unseen_for_long():
+    # row 0 seen last frame (tight gate), row 1 unseen for a while (wide gate), contact between
+    assert assign([[19.0], [10.0]], [80.0, 120.0]) == [(0, 0)]

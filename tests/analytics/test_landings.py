@@ -170,3 +170,28 @@ def test_misuse_raises():
         JumpAnalyzer(0)
     with pytest.raises(ValueError, match="non-finite"):
         a.update(1, 0.2, (c(float("nan"), 0, 1),))
+
+
+def test_a_deep_foot_lost_just_after_a_false_peak_does_not_fire_early():
+    # the left foot presses deeper; it vanishes for two frames on the way down, while the right
+    # foot alone is shallower: that drop is no turn
+    left = hops(3, peak=150.0)
+    right = hops(3, peak=100.0)
+    frames = []
+    lost = set()
+    k = 0
+    while k < len(left):
+        if left[k] > 110 and k > 60 and left[k + 2] > left[k + 1] and k - max(lost, default=-99) > 30:
+            lost |= {k, k + 1}
+        k += 1
+    for k, (zl, zr) in enumerate(zip(left, right)):
+        contacts = []
+        if zl > 0 and k not in lost:
+            contacts.append(c(-90, 0, zl))
+        if zr > 0:
+            contacts.append(c(90, 0, zr))
+        frames.append(tuple(contacts))
+    assert lost
+    clean = run(two_feet(left))
+    got = run(frames)
+    assert [L.frame for _, L in got] == [L.frame for _, L in clean]
