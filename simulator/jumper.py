@@ -81,7 +81,7 @@ class Jumper:
         self._starts: list[float] = []
         self.body = (float(self.rng.uniform(-40, 40)), float(self.rng.uniform(-40, 40)))
         self.heading = float(self.rng.uniform(-math.pi, math.pi))
-        self._drift = np.zeros(2)
+        self.feet = _foot_positions(*self.body, self.heading, scene.feet.stance_mm)  # where they are now
         self._append_stand(0.0, float(self.rng.uniform(1.0, 2.5)))
 
     # -- mechanics ---------------------------------------------------------------------------
@@ -104,6 +104,7 @@ class Jumper:
         return self.phases[-1].t1 if self.phases else 0.0
 
     def _add(self, phase: Phase) -> None:
+        self.feet = phase.feet_end
         self.phases.append(phase)
         self._starts.append(phase.t0)
 
@@ -115,7 +116,7 @@ class Jumper:
         return x, y
 
     def _append_stand(self, t0: float, duration: float, from_depth_speed: float = 0.0) -> None:
-        feet = _foot_positions(*self.body, self.heading, self.scene.feet.stance_mm)
+        feet = self.feet
         self._add(Phase("stand", t0, t0 + duration, feet, feet, {"shift_period": float(self.rng.uniform(2.0, 4.0)), "shift": float(self.rng.uniform(0.03, 0.15)), "phase": float(self.rng.uniform(0, 6.28))}))
 
     def _extend(self) -> None:
@@ -141,7 +142,7 @@ class Jumper:
         hop_side = int(rng.integers(2))
         drift_dir = float(rng.uniform(-math.pi, math.pi))
         drift_speed = float(rng.uniform(0.0, 9.0))  # mm per jump
-        feet = _foot_positions(*self.body, self.heading, stance)
+        feet = self.feet
         active = (hop_side == 0, hop_side == 1) if hop else (True, True)
         split = (1.0, 0.0) if hop and hop_side == 0 else ((0.0, 1.0) if hop else (0.5, 0.5))
         # Take-off from standing: a dip (counter-movement) then the rebound.
@@ -207,9 +208,9 @@ class Jumper:
         stance = self.scene.feet.stance_mm
         steps = int(rng.integers(4, 12))
         direction = float(rng.uniform(-math.pi, math.pi))
-        # Turn to face the way we walk (a few shuffling steps folded into one).
+        # Turn to face the way we walk: the first steps turn the feet.
         self.heading = direction
-        feet = _foot_positions(*self.body, self.heading, stance)
+        feet = self.feet
         step_len = float(rng.uniform(120.0, 240.0))
         swing = float(rng.uniform(0.32, 0.45))
         double = float(rng.uniform(0.1, 0.18))
@@ -336,7 +337,13 @@ class Jumper:
             heights[early] = 0.5
         for s in range(2):
             if not pr["active"][s]:
-                heights[s] = 150.0  # the raised foot of a one-foot hop
+                # The raised foot of a one-foot hop: lifted during the dip, lowered after the last landing.
+                if p.kind == "takeoff":
+                    heights[s] = max(150.0 * min(1.0, tau / pr["t_dip"]), 0.5)
+                elif p.kind == "land":
+                    heights[s] = max(150.0 * (1.0 - tau / p.duration), 0.5)
+                else:
+                    heights[s] = 150.0
         k = self.stiffness(feet, pr["active"], pr["split"])
         force = k * z
         d = self._depths(feet, active, force, pr["split"])

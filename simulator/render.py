@@ -115,9 +115,23 @@ class Renderer:
         self.texture = fabric_texture(scene, FINE_MM, self.half)
         gc = -self.half + (np.arange(self.coarse_n) + 0.5) * COARSE_MM
         self.grid_x, self.grid_y = (a.astype(np.float32) for a in np.meshgrid(gc, gc))
-        self.fine_light = np.ones((self.fine_n, self.fine_n), np.float32)
+        # The per-frame texture: contacts are multiplied into crops of a working copy (restored
+        # from the pristine texture the next frame), so one remap gives the shaded fabric.
+        self.texture = np.clip(self.texture + 0.5, 0, 255).astype(np.uint8)  # 8-bit: remaps twice as fast
+        self.work = self.texture.copy()
         self._dirty: list[tuple[int, int, int, int]] = []
-        self.rest_xy = (self.tx * self.D, self.ty * self.D)
+        # Rays start at the real lens centre (the mounting offset), not the nominal one.
+        self.origin = np.asarray(scene.mount.offset_mm, dtype=np.float32)
+        self.rest_xy = self._xy(np.float32(self.D), self.tx, self.ty)
+        # Rays that meet the resting fabric always meet the deflected one (it sags toward the
+        # camera inside a fixed rim) and no others do, to the renderer's approximation.
+        self.off_mat = np.repeat((np.hypot(*self.rest_xy) > self.R)[..., None], 3, axis=2)
+        self.under_vig = (np.asarray(scene.light.under_bgr, np.float32) * self.box_vignette).astype(np.float32)
+        bh, bw = self.tx.shape
+        self.small_size = (max(bw // 4, 2), max(bh // 4, 2))  # the soft-shadow grid in the box
+        self.half_size = (max(bw // 2, 2), max(bh // 2, 2))
+        self.txh = cv2.resize(self.tx, self.half_size, interpolation=cv2.INTER_LINEAR)
+        self.tyh = cv2.resize(self.ty, self.half_size, interpolation=cv2.INTER_LINEAR)
         # Sensor noise: a bank of unit normals larger than the box, and noisy full backgrounds.
         rng = np.random.default_rng(40_000 + scene.scene_seed)
         bh, bw = self.tx.shape
@@ -157,25 +171,40 @@ class Renderer:
         return cv2.GaussianBlur(col, (0, 0), scene.sensor.blur_sigma_px)
 
     # -- per frame -------------------------------------------------------------------------
+    def _xy(self, h, tx: np.ndarray, ty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mat-plane coordinates where rays of slopes (tx, ty) reach height h."""
+        o = self.origin
+        return o[0] + tx * (h - o[2]), o[1] + ty * (h - o[2])
+
+    def _newton(self, h: np.ndarray, tx: np.ndarray, ty: np.ndarray, field: np.ndarray, iterations: int) -> np.ndarray:
+        scale = np.float32(1.0 / COARSE_MM)
+        off = np.float32(self.half / COARSE_MM - 0.5)
+        for _ in range(iterations):
+            x, y = self._xy(h, tx, ty)
+            s = cv2.remap(field, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            f = h - np.float32(self.D) + s[..., 0]
+            df = np.float32(1.0) + tx * s[..., 1] + ty * s[..., 2]
+            h = h - f / np.maximum(df, np.float32(0.25))
+        return h
+
     def mat_points(self, loads: Sequence[Load]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Where each box pixel's ray meets the deflected mat: (x, y) mm and depth (box shape)."""
+        """Where each box pixel's ray meets the deflected mat: (x, y) mm and depth (box shape).
+
+        The surface height h along each ray solves h = D - w(tx h, ty h) (Newton's method, the
+        deflection w and its gradient read from a 5 mm grid): two steps on a half-resolution grid
+        from the rest plane, then one at full resolution."""
         if not loads:
             return self.rest_xy[0], self.rest_xy[1], np.zeros_like(self.tx)
         w = self.membrane.deflection(self.grid_x, self.grid_y, loads)
         gy, gx = np.gradient(w, COARSE_MM)
         field = cv2.merge([w, gx.astype(np.float32), gy.astype(np.float32)])
-        h = np.full_like(self.tx, self.D)
-        scale = np.float32(1.0 / COARSE_MM)
-        off = np.float32(self.half / COARSE_MM - 0.5)
-        for _ in range(3):
-            x = self.tx * h
-            y = self.ty * h
-            s = cv2.remap(field, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            f = h - self.D + s[..., 0]
-            df = 1.0 + self.tx * s[..., 1] + self.ty * s[..., 2]
-            h = h - f / np.maximum(df, np.float32(0.25))
+        bh, bw = self.tx.shape
+        hh = self._newton(np.full_like(self.txh, self.D), self.txh, self.tyh, field, 3)
+        h = cv2.resize(hh, (bw, bh), interpolation=cv2.INTER_LINEAR)
+        h = self._newton(h, self.tx, self.ty, field, 1)
         h = np.clip(h, np.float32(self.D - self.scene.trampoline.max_depth_mm), np.float32(self.D))
-        return self.tx * h, self.ty * h, self.D - h
+        x, y = self._xy(h, self.tx, self.ty)
+        return x, y, np.float32(self.D) - h
 
     def _draw(self, canvas: np.ndarray, res_mm: float, outline: np.ndarray, sigma_mm: float, strength: float) -> tuple[int, int, int, int] | None:
         """Multiply ``canvas`` by (1 - strength * blurred filled outline) in a local crop."""
@@ -196,69 +225,87 @@ class Renderer:
         if sig > 0.3:
             m = cv2.GaussianBlur(m, (0, 0), sig)
         crop = canvas[y0:y1, x0:x1]
-        crop *= 1.0 - m
+        if canvas.dtype == np.uint8:
+            crop[...] = np.clip(crop.astype(np.float32) * (1.0 - m)[..., None] + 0.5, 0, 255).astype(np.uint8)
+        else:
+            crop *= 1.0 - m
         return (y0, y1, x0, x1)
 
     def render(self, view: View, gain: float, rng: np.random.Generator) -> np.ndarray:
         """One frame (480, 640, 3) uint8 BGR of ``view`` at exposure ``gain``, noise from ``rng``."""
         light = self.scene.light
         for y0, y1, x0, x1 in self._dirty:
-            self.fine_light[y0:y1, x0:x1] = 1.0
+            self.work[y0:y1, x0:x1] = self.texture[y0:y1, x0:x1]
         self._dirty = []
         loads = tuple(view.loads)
         x, y, _depth = self.mat_points(loads)
         for ld in loads:
-            box = self._draw(self.fine_light, FINE_MM, sole_outline(ld.sole, ld.x_mm, ld.y_mm), 0.5 * light.penumbra_mm, 1.0 - light.contact_transmission)
+            box = self._draw(self.work, FINE_MM, sole_outline(ld.sole, ld.x_mm, ld.y_mm), 0.5 * light.penumbra_mm, 1.0 - light.contact_transmission)
             if box:
                 self._dirty.append(box)
-        coarse = np.ones((self.coarse_n, self.coarse_n), np.float32)
-        ga = math.radians(light.gradient_azimuth_deg)
-        for hv in view.hovers:
-            h = max(hv.height_mm, 0.0)
-            strength = light.hover_strength * math.exp(-h / light.hover_fade_mm)
-            if strength < 0.01:
-                continue
-            # Light comes mostly from the bright side: a raised foot's shadow slides away from it.
-            sx, sy = hv.x_mm - 0.25 * h * math.cos(ga), hv.y_mm - 0.25 * h * math.sin(ga)
-            grow = 1.0 + h / 900.0
-            outline = (sole_outline(hv.sole, 0.0, 0.0) * grow) + (sx, sy)
-            self._draw(coarse, COARSE_MM, outline, 2.0 + light.hover_blur_per_mm * h, strength)
-        for b in view.bodies:
-            c, s = math.cos(b.heading_rad), math.sin(b.heading_rad)
-            du = (self.grid_x - b.x_mm) * c + (self.grid_y - b.y_mm) * s
-            dv = (self.grid_y - b.y_mm) * c - (self.grid_x - b.x_mm) * s
-            q = (du / (b.sigma_mm * b.elongation)) ** 2 + (dv / b.sigma_mm) ** 2
-            coarse *= 1.0 - np.float32(b.strength) * np.exp(np.float32(-0.5) * q)
         fs = np.float32(1.0 / FINE_MM)
         fo = np.float32(self.half / FINE_MM - 0.5)
-        mxf, myf = x * fs + fo, y * fs + fo
-        tex = cv2.remap(self.texture, mxf, myf, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        lf = cv2.remap(self.fine_light, mxf, myf, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=1.0)
-        cs = np.float32(1.0 / COARSE_MM)
-        co = np.float32(self.half / COARSE_MM - 0.5)
-        lc = cv2.remap(coarse, x * cs + co, y * cs + co, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=1.0)
-        lt = lf * lc
-        val = tex * lt[..., None] + np.asarray(light.under_bgr, np.float32)
-        on_mat = (x * x + y * y) <= np.float32(self.R * self.R)
-        val = np.where(on_mat[..., None], val * self.box_vignette, self.box_background)
+        m1, m2 = cv2.convertMaps(x * fs + fo, y * fs + fo, cv2.CV_16SC2)
+        val = cv2.remap(self.work, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+        soft = None
+        if view.hovers or view.bodies:
+            xs = cv2.resize(x, self.small_size, interpolation=cv2.INTER_LINEAR)
+            ys = cv2.resize(y, self.small_size, interpolation=cv2.INTER_LINEAR)
+            soft = self._soft_shadows(view, xs, ys)
+        if soft is not None:
+            bh, bw = self.tx.shape
+            val *= cv2.resize(soft, (bw, bh), interpolation=cv2.INTER_LINEAR)[..., None]
+        val *= self.box_vignette
+        val += self.under_vig
+        np.copyto(val, self.box_background, where=self.off_mat)
         val = cv2.GaussianBlur(val, (0, 0), self.scene.sensor.blur_sigma_px)
-        # Sensor: gain, then shot + read noise (std from the signal) from the unit-normal bank.
-        val *= np.float32(gain)
+        # Sensor: shot + read noise (std from the signal) from the unit-normal bank, then the gain.
         bank = self.noise_bank[int(rng.integers(len(self.noise_bank)))]
         oy, ox = (int(v) for v in rng.integers(0, 64, size=2))
         bh, bw = self.tx.shape
         val += bank[oy : oy + bh, ox : ox + bw] * self._noise_sigma(val)
         frame = cv2.convertScaleAbs(self.noisy_backgrounds[int(rng.integers(len(self.noisy_backgrounds)))], alpha=gain)
         r0, r1, c0, c1 = self.box
-        frame[r0:r1, c0:c1] = cv2.convertScaleAbs(val)
+        frame[r0:r1, c0:c1] = cv2.convertScaleAbs(val, alpha=gain)
         return frame
 
+    def _soft_shadows(self, view: View, xs: np.ndarray, ys: np.ndarray) -> np.ndarray | None:
+        """Light factor of hovering soles and bodies on the box's coarse grid (every 4th pixel)."""
+        if not view.hovers and not view.bodies:
+            return None
+        light = self.scene.light
+        out = np.ones(xs.shape, np.float32)
+        if view.hovers:
+            coarse = np.ones((self.coarse_n, self.coarse_n), np.float32)
+            ga = math.radians(light.gradient_azimuth_deg)
+            drawn = False
+            for hv in view.hovers:
+                h = max(hv.height_mm, 0.0)
+                strength = light.hover_strength * math.exp(-h / light.hover_fade_mm)
+                if strength < 0.01:
+                    continue
+                # Light comes mostly from the bright side: a raised foot's shadow slides away from it.
+                sx, sy = hv.x_mm - 0.25 * h * math.cos(ga), hv.y_mm - 0.25 * h * math.sin(ga)
+                outline = sole_outline(hv.sole, 0.0, 0.0) * (1.0 + h / 900.0) + (sx, sy)
+                drawn |= self._draw(coarse, COARSE_MM, outline, 2.0 + light.hover_blur_per_mm * h, strength) is not None
+            if drawn:
+                cs = np.float32(1.0 / COARSE_MM)
+                co = np.float32(self.half / COARSE_MM - 0.5)
+                out *= cv2.remap(coarse, np.ascontiguousarray(xs * cs + co), np.ascontiguousarray(ys * cs + co), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=1.0)
+        for b in view.bodies:
+            c, s = math.cos(b.heading_rad), math.sin(b.heading_rad)
+            dx, dy = xs - np.float32(b.x_mm), ys - np.float32(b.y_mm)
+            du = dx * np.float32(c) + dy * np.float32(s)
+            dv = dy * np.float32(c) - dx * np.float32(s)
+            q = (du / np.float32(b.sigma_mm * b.elongation)) ** 2 + (dv / np.float32(b.sigma_mm)) ** 2
+            out *= np.float32(1.0) - np.float32(b.strength) * np.exp(np.float32(-0.5) * q)
+        return out
 
     def fork(self) -> "Renderer":
         """A renderer sharing this one's read-only tables, with its own per-frame buffers."""
         other = object.__new__(Renderer)
         other.__dict__.update(self.__dict__)
-        other.fine_light = np.ones_like(self.fine_light)
+        other.work = self.texture.copy()
         other._dirty = []
         return other
 

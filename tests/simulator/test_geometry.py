@@ -1,0 +1,92 @@
+"""The renderer puts world points where its camera model says, and the lens model is consistent."""
+
+import math
+
+import numpy as np
+import pytest
+
+from simulator.lens import FisheyeCamera
+from simulator.membrane import Load, Sole
+from simulator.render import View, renderer_for
+from simulator.scene import SceneParams
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    return renderer_for(SceneParams())
+
+
+def _dark_centroid(renderer, loads):
+    """Centroid (col, row) of the darkening a view adds to the empty mat, same noise in both."""
+    empty = renderer.render(View(), 1.0, np.random.default_rng(7)).astype(float)
+    marked = renderer.render(View(tuple(loads)), 1.0, np.random.default_rng(7)).astype(float)
+    d = np.clip((empty - marked).sum(axis=2), 0, None)
+    rows, cols = np.nonzero(d > 0.5 * d.max())
+    return np.array([cols.mean(), rows.mean()])
+
+
+@pytest.mark.parametrize("x, y, z", [(0.0, 0.0, 0.0), (150.0, -80.0, 0.0), (-220.0, 160.0, 0.0), (90.0, 60.0, 40.0), (-200.0, -100.0, 25.0)])
+def test_marker_lands_where_the_camera_model_predicts(renderer, x, y, z):
+    # Small, but wide enough for the 5 mm deflection grid to hold it flat at its depth.
+    marker = Sole("disk", 12.0 if z == 0 else 40.0, 12.0 if z == 0 else 40.0)
+    got = _dark_centroid(renderer, [Load(x, y, z, marker)])
+    # What the camera model predicts: the area centroid of the marker's projected outline.
+    t = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+    a = 0.5 * marker.length_mm
+    rim = np.stack([x + a * np.cos(t), y + a * np.sin(t), np.full_like(t, z)], axis=1)
+    px = renderer.camera.project_world(rim, renderer.D)
+    u, v = px[:, 0], px[:, 1]
+    un, vn = np.roll(u, -1), np.roll(v, -1)
+    cross = u * vn - un * v
+    want = np.array([((u + un) * cross).sum(), ((v + vn) * cross).sum()]) / (3 * cross.sum())
+    centre = renderer.camera.project_world(np.array([[x, y, z]]), renderer.D)[0]
+    assert np.hypot(*(want - centre)) < 1.0  # the outline's centroid is near the centre's image
+    assert np.hypot(*(got - want)) < 0.3, (got, want)
+
+
+def test_mounting_error_moves_the_image():
+    scene = SceneParams()
+    cam = FisheyeCamera.from_params(scene.lens, scene.mount)
+    ideal = FisheyeCamera(scene.lens, np.eye(3), np.zeros(3))
+    p = np.array([[200.0, 0.0, 0.0]])
+    shift = cam.project_world(p, 255.0) - ideal.project_world(p, 255.0)
+    assert 0.5 < np.hypot(*shift[0]) < 15.0
+
+
+def test_project_and_unproject_are_inverse_to_110_degrees():
+    scene = SceneParams()
+    cam = FisheyeCamera.from_params(scene.lens, scene.mount)
+    theta = np.radians(np.linspace(0.5, 110.0, 40))
+    phi = np.linspace(-math.pi, math.pi, 40)
+    rays = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    px = cam.project_camera(rays)
+    back, th = cam.rays_camera(px)
+    assert np.allclose(back, rays, atol=1e-9) and np.allclose(th, theta, atol=1e-9)
+    # The lens is monotonic over its range: farther off-axis, farther from the centre.
+    r = np.hypot(px[:, 0] - scene.lens.cx, px[:, 1] - scene.lens.cy)
+    assert np.all(np.diff(r) > 0)
+
+
+def test_image_circle_fits_the_sensor_height():
+    scene = SceneParams()
+    cam = FisheyeCamera.from_params(scene.lens, scene.mount)
+    r90 = float(cam.distort(np.array(math.pi / 2))) * scene.lens.fy
+    assert r90 < scene.lens.height / 2  # the whole upper hemisphere is in the picture
+
+
+def test_deflected_mat_is_fixed_at_the_rim_and_flat_under_the_jig():
+    from simulator.membrane import Membrane
+
+    tp = SceneParams().trampoline
+    m = Membrane(tp)
+    jig = Load(100.0, -50.0, 60.0, Sole("disk", 100.0, 100.0))
+    ang = np.linspace(0, 2 * np.pi, 50, dtype=np.float32)
+    rim = m.deflection(tp.mat_radius_mm * np.cos(ang), tp.mat_radius_mm * np.sin(ang), [jig])
+    assert np.all(np.abs(rim) < 0.5)
+    t = np.linspace(0, 2 * np.pi, 30, dtype=np.float32)
+    for rr in (0.0, 20.0, 40.0):
+        under = m.deflection(np.float32(100) + rr * np.cos(t), np.float32(-50) + rr * np.sin(t), [jig])
+        assert np.allclose(under, 60.0, atol=0.2)
+    # A membrane, not a plane moving down: halfway to the rim it is much shallower.
+    mid = m.deflection(np.array([300.0], np.float32), np.array([-50.0], np.float32), [jig])
+    assert 5.0 < mid[0] < 40.0
