@@ -25,7 +25,6 @@ from server.estimation import (
     calibration_path,
     uploaded_calibration_path,
 )
-from server.messages import LANDING_CSV_COLUMNS
 from server.runtime import Runtime, SessionConflict
 from server.security import token_matches
 from server.settings import SettingsError, parse_toml, settings_from_mapping
@@ -205,23 +204,18 @@ def landings_json(session_id: int, rt: RuntimeDep) -> LandingsOut:
     return LandingsOut(session_id=session_id, landings=rt.store.landings(session_id))
 
 
-def _csv_cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, (list, tuple)):
-        return " ".join("" if v is None else str(v) for v in value)
-    return str(value)
-
-
 def landings_csv_text(landings: list[dict[str, Any]]) -> str:
-    """CSV of landing messages: the columns of `trampoline analyze`'s landings.csv first."""
-    extra = sorted({k for row in landings for k in row} - set(LANDING_CSV_COLUMNS) - {"type"})
-    columns = list(LANDING_CSV_COLUMNS) + extra
+    """landings.csv of stored landing messages: `trampoline analyze`'s columns, then session_id, index."""
+    from analytics.export import LANDING_COLUMNS, landing_row
+
+    from server.estimation import landing_from_message
+
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(columns)
-    for row in landings:
-        writer.writerow([_csv_cell(row.get(c)) for c in columns])
+    writer.writerow([*LANDING_COLUMNS, "session_id", "index"])
+    for message in landings:
+        row = landing_row(landing_from_message(message), message.get("frame_t_s", message["t_s"]))
+        writer.writerow([*row, message["session_id"], message["index"]])
     return out.getvalue()
 
 

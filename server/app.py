@@ -6,6 +6,7 @@ import logging
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request, WebSocket
 from fastapi.exceptions import RequestValidationError
@@ -39,14 +40,16 @@ def create_app(
     settings: Settings,
     *,
     source_factory: Callable[[Settings], Source] | None = None,
+    estimator: Any = None,
     web_dir: Path | None = WEB_DIR,
     announce: Callable[[str], None] = print,
 ) -> FastAPI:
     """The server application for ``settings``; resources open in its lifespan.
 
-    ``source_factory`` replaces the configured source (tests use a failing one on purpose).
+    ``source_factory`` replaces the configured source (tests use a failing one on purpose) and
+    ``estimator`` the one built from the calibration files.
     """
-    rt = Runtime(settings, source_factory=source_factory, announce=announce)
+    rt = Runtime(settings, source_factory=source_factory, estimator=estimator, announce=announce)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
@@ -141,7 +142,7 @@ class SourceRunner:
                 delay = min(self.retry_max_s, self.retry_initial_s * 2**failures)
                 failures += 1
                 self.state = "retrying"
-                log.warning("source failed (%s); retrying in %.1f s", self.error, delay)
+                log.warning("source failed (%s); retrying in %.2f s", self.error, delay)
                 self._stop.wait(delay)
             finally:
                 try:
@@ -227,10 +228,19 @@ class FrameProcessor:
         self._t0_s: float | None = None
         self._index = 0
         self._last_figures_t: float = float("-inf")
+        self.session_time_s: float | None = None  # the open session's clock at the last frame
+        self._recent_t: deque[tuple[int, float]] = deque(maxlen=64)  # (frame, t_s) for landings
 
     def set_session(self, record: SessionRecord | None) -> None:
         """Start (record) or end (None) the live session from the next frame on."""
         self._request = SessionRequest(record)
+
+    def session_clock(self, session_id: int) -> float | None:
+        """The session's time at the last processed frame, if it is the one being processed."""
+        active = self._active
+        if active is None or active.record is None or active.record.id != session_id:
+            return None
+        return self.session_time_s
 
     def set_estimator(self, estimator: FrameEstimator) -> None:
         """Use a new estimator (new calibration) from the next frame on, keeping the session."""
@@ -295,6 +305,9 @@ class FrameProcessor:
             self._begin(request, frame.t_s)
         assert self._t0_s is not None
         t_s = frame.t_s - self._t0_s
+        self._recent_t.append((frame.index, t_s))
+        record = self._active.record if self._active else None
+        self.session_time_s = t_s if record is not None else None
         contacts: tuple[Any, ...] = ()
         estimator = self._current_estimator()
         if estimator is not None:
@@ -315,7 +328,6 @@ class FrameProcessor:
         self.timings.add_ns("analytics", after_analytics - after_estimate)
 
         messages = [contacts_message(frame.index, t_s, feet, frame.capture_ns)]
-        record = self._active.record if self._active else None
         new_landing = False
         for landing in landings:
             messages.extend(self._landing(record, landing))
@@ -332,10 +344,19 @@ class FrameProcessor:
         self.rate.tick(time.monotonic_ns())
         self.deliver(messages, frame.capture_ns, time.monotonic_ns())
 
+    def _frame_t_s(self, frame_index: int, fallback: float) -> float:
+        for index, t_s in reversed(self._recent_t):
+            if index == frame_index:
+                return t_s
+        return fallback
+
     def _landing(self, record: SessionRecord | None, landing: Any) -> list[dict[str, Any]]:
+        fields = landing.to_dict()
+        # The time of the landing's frame (landings.csv's t_s); the message's t_s is the sub-frame peak.
+        fields["frame_t_s"] = self._frame_t_s(landing.frame, landing.t_s)
         if record is None:
-            return [landing_message(landing.to_dict(), session_id=None, index=None)]
-        message = landing_message(landing.to_dict(), session_id=record.id, index=self._index + 1)
+            return [landing_message(fields, session_id=None, index=None)]
+        message = landing_message(fields, session_id=record.id, index=self._index + 1)
         try:
             self.store.add_landing(record.id, message)
         except Exception as exc:  # disk full, read-only folder: never publish what is not stored

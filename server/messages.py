@@ -18,13 +18,6 @@ SERVER_TYPES = ("hello", "contacts", "landing", "session", "status", "error", "p
 # What a client may subscribe to (hello and error/pong replies always come).
 STREAM_TYPES = ("contacts", "landing", "session", "status")
 
-# Landing fields in the order of `trampoline analyze`'s landings.csv, then the rest.
-LANDING_CSV_COLUMNS = (
-    "frame", "t_s", "x_mm", "y_mm", "depth_mm", "feet",
-    "foot_ids", "contact_time_s", "flight_time_s", "jump_height_mm", "rsi", "jump_index",
-    "session_id", "index",
-)  # fmt: skip
-
 
 def _finite(value: Any) -> Any:
     # JSON has no NaN/inf: a value that is not finite (e.g. no flight before the first landing) is null.
@@ -70,7 +63,7 @@ def landing_message(
     message: dict[str, Any] = {"type": "landing", "session_id": session_id, "index": index}
     for key, value in landing.items():
         if key not in message:
-            message[key] = _rounded(value, 4) if key == "t_s" else _rounded(value)
+            message[key] = _rounded(value, 4) if key.endswith("t_s") else _rounded(value)
     return message
 
 

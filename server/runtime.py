@@ -50,9 +50,11 @@ class Runtime:
         settings: Settings,
         *,
         source_factory: Callable[[Settings], Source] | None = None,
+        estimator: Any = None,
         announce: Callable[[str], None] = print,
     ) -> None:
         self.settings = settings
+        self._estimator_override = estimator
         self._source_factory = source_factory or (lambda s: open_source(s.source))
         self._announce = announce
         self.bus = MessageBus()
@@ -89,7 +91,10 @@ class Runtime:
             log.warning("session %d was left open (crash?); closed with %d landings", rec.id, rec.landing_count)
 
         source = self._source_factory(settings)
-        self.estimator_build = build_estimator(settings)
+        if self._estimator_override is not None:
+            self.estimator_build = EstimatorBuild(self._estimator_override, None, {}, {})
+        else:
+            self.estimator_build = build_estimator(settings)
         if self.estimator_build.error:
             log.error("estimator not ready: %s", self.estimator_build.error)
         timings = StageTimings()
@@ -204,13 +209,22 @@ class Runtime:
             "session": None if record is None else self.session_view(record)["session"],
         }
 
+    def session_time_s(self, record: SessionRecord, landings: list[dict[str, Any]]) -> float:
+        """How long the session has lasted on its own clock (the frames' time)."""
+        if record.state == "stopped" and record.duration_s is not None:
+            return record.duration_s
+        live = self.live.processor.session_clock(record.id) if self.live is not None else None
+        if live is not None:
+            return live
+        return max([m["t_s"] for m in landings], default=_elapsed_s(record.started_at, record.stopped_at))
+
     def figures(self, record: SessionRecord) -> dict[str, Any] | None:
         assert self.store is not None
         try:
+            landings = self.store.landings(record.id)
             return replay_figures(
-                self.settings, record.weight_kg, record.target_bpm, self.store.landings(record.id),
-                _elapsed_s(record.started_at, record.stopped_at),
-            )  # fmt: skip
+                self.settings, record.weight_kg, record.target_bpm, landings, self.session_time_s(record, landings)
+            )
         except Exception as exc:  # figures are a view: a failure must not hide the session
             log.warning("figures of session %d: %s", record.id, exc)
             return None
@@ -246,8 +260,9 @@ class Runtime:
             return None
         if before.state != "open":
             return before
+        duration = self.live.processor.session_clock(session_id)
         self.live.processor.set_session(None)
-        record = self.store.stop_session(session_id, reason="stopped")
+        record = self.store.stop_session(session_id, reason="stopped", duration_s=duration)
         assert record is not None
         self.bus.publish(self.session_view(record)["message"])
         return record

@@ -29,7 +29,8 @@ CREATE TABLE IF NOT EXISTS sessions (
     started_at    TEXT NOT NULL,
     stopped_at    TEXT,
     state         TEXT NOT NULL CHECK (state IN ('open', 'stopped')),
-    stop_reason   TEXT
+    stop_reason   TEXT,
+    duration_s    REAL   -- on the session's own clock (frame time), set when it stops
 );
 CREATE TABLE IF NOT EXISTS landings (
     session_id  INTEGER NOT NULL REFERENCES sessions(id),
@@ -59,6 +60,7 @@ class SessionRecord:
     stopped_at: str | None
     state: str
     stop_reason: str | None
+    duration_s: float | None
     landing_count: int
 
     def to_dict(self) -> dict[str, Any]:
@@ -125,13 +127,19 @@ class SessionStore:
             row = self._db.execute(f"{self._SELECT} WHERE s.id = ?", (cur.lastrowid,)).fetchone()
         return self._record(row)
 
-    def stop_session(self, session_id: int, reason: str = "stopped") -> SessionRecord | None:
-        """Close an open session (a stopped one is returned unchanged); None when there is none."""
+    def stop_session(
+        self, session_id: int, reason: str = "stopped", duration_s: float | None = None
+    ) -> SessionRecord | None:
+        """Close an open session (a stopped one is returned unchanged); None when there is none.
+
+        ``duration_s`` is the session's length on its own clock; by default its last landing's time.
+        """
         with self._lock, self._db:
             self._db.execute(
-                "UPDATE sessions SET state = 'stopped', stopped_at = ?, stop_reason = ? "
+                "UPDATE sessions SET state = 'stopped', stopped_at = ?, stop_reason = ?, duration_s = "
+                "COALESCE(?, (SELECT MAX(t_s) FROM landings WHERE session_id = ?), 0.0) "
                 "WHERE id = ? AND state = 'open'",
-                (utc_now(), reason, session_id),
+                (utc_now(), reason, duration_s, session_id, session_id),
             )
             row = self._db.execute(f"{self._SELECT} WHERE s.id = ?", (session_id,)).fetchone()
         return None if row is None else self._record(row)
