@@ -11,7 +11,9 @@ WebSocket client per device) and measures, over the same run:
 - throughput: messages delivered per second against the N x 90 sent, and lost messages;
 - the fleet process's CPU (user + system, % of one core) while it publishes.
 
-    .venv/bin/python bench/zenoh.py [--seconds 5] [--devices 1 10 30] [--hz 90]
+- the class view's presence: process start to online, SIGKILL to offline.
+
+    .venv/bin/python bench/zenoh.py [--seconds 5] [--devices 1 10 30] [--hz 90] [--presence-trials 5]
 """
 
 from __future__ import annotations
@@ -91,6 +93,14 @@ async def _fleet_zenoh(n: int, endpoint: str, hz: float, seconds: float, ready: 
     links = [ZenohLink(settings, d, bus, None) for d, bus in zip(device_ids(n), buses, strict=True)]
     for link in links:
         await link.start()
+
+    async def heartbeat() -> None:  # what the class view counts as "online"
+        while True:
+            for d, bus in zip(device_ids(n), buses, strict=True):
+                bus.publish({"type": "status", "device_id": d, "session_id": None})
+            await asyncio.sleep(1.0)
+
+    beating = asyncio.create_task(heartbeat())
     try:
         for link in links:
             if not await link.wait_ready(20.0):
@@ -107,6 +117,7 @@ async def _fleet_zenoh(n: int, endpoint: str, hz: float, seconds: float, ready: 
         dropped = sum(link.status()["dropped"] for link in links)
         print(f"  (zenoh fleet: {dropped} contacts superseded in the links' bus queues)", flush=True)
     finally:
+        beating.cancel()
         for link in links:
             await link.close()
 
@@ -293,11 +304,54 @@ def measure_ws(n: int, hz: float, seconds: float, tmp: Path) -> dict:
     return _summary(arrivals, n, hz, seconds, cpu)
 
 
+def measure_presence(trials: int, tmp: Path) -> tuple[list[float], list[float]]:
+    """Seconds from a trampoline's process start to online in a class view, and from SIGKILL to offline."""
+    from server.class_view.feed import ClassFeed
+    from server.class_view.roster import ClassRoster
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+
+    async def main() -> tuple[list[float], list[float]]:
+        feed = ClassFeed(ClassRoster(offline_after_s=3.0), mode="peer", listen=[endpoint], multicast_scouting=False)
+        await feed.start()
+        if not await feed.wait_ready(20.0):
+            raise RuntimeError(f"class feed did not open: {feed.status()}")
+        ups, downs = [], []
+        device = device_ids(1)[0]
+
+        async def until(online: bool, since: float, limit_s: float) -> float:
+            while feed.roster.online(device, feed.clock()) != online:
+                if time.monotonic() - since > limit_s:
+                    raise RuntimeError(f"{device} not {'online' if online else 'offline'} within {limit_s} s")
+                await asyncio.sleep(0.002)
+            return time.monotonic() - since
+
+        try:
+            for _ in range(trials):
+                t0 = time.monotonic()
+                proc, _ready = _spawn_fleet("zenoh", 1, 90.0, 120.0, tmp, endpoint=endpoint)
+                try:
+                    ups.append(await until(True, t0, 60.0))
+                    await asyncio.sleep(1.5)
+                    proc.kill()
+                    downs.append(await until(False, time.monotonic(), 10.0))
+                finally:
+                    if proc.poll() is None:
+                        proc.kill()
+                    proc.wait(timeout=30)
+        finally:
+            await feed.close()
+        return ups, downs
+
+    return asyncio.run(main())
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="measured seconds per run (default 5)")
     parser.add_argument("--hz", type=float, default=90.0)
     parser.add_argument("--devices", type=int, nargs="+", default=[1, 10, 30])
+    parser.add_argument("--presence-trials", type=int, default=5, help="kill/restart trials for the class view (0: none)")
     parser.add_argument("--fleet", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--transport", choices=("zenoh", "ws"), help=argparse.SUPPRESS)
     parser.add_argument("--endpoint", help=argparse.SUPPRESS)
@@ -324,11 +378,18 @@ def main() -> int:
                       f"{r['p50_ms']:>7.2f} {r['p99_ms']:>7.2f} {r['max_ms']:>7.2f} {r['fleet_cpu_pct']:>10.0f}",
                       flush=True)
             rows.append((n, z, w))
-    print("\n# ratios zenoh / websocket (below 1: Zenoh is faster or cheaper)")
-    for n, z, w in rows:
-        print(f"{n:>3} devices: p50 {z['p50_ms'] / w['p50_ms']:.2f}, p99 {z['p99_ms'] / w['p99_ms']:.2f}, "
-              f"fleet CPU {z['fleet_cpu_pct'] / max(w['fleet_cpu_pct'], 1e-9):.2f}, "
-              f"delivered {z['delivered'] / max(w['delivered'], 1):.3f}")
+        print("\n# ratios zenoh / websocket (below 1: Zenoh is faster or cheaper)")
+        for n, z, w in rows:
+            print(f"{n:>3} devices: p50 {z['p50_ms'] / w['p50_ms']:.2f}, p99 {z['p99_ms'] / w['p99_ms']:.2f}, "
+                  f"fleet CPU {z['fleet_cpu_pct'] / max(w['fleet_cpu_pct'], 1e-9):.2f}, "
+                  f"delivered {z['delivered'] / max(w['delivered'], 1):.3f}")
+        if args.presence_trials:
+            ups, downs = measure_presence(args.presence_trials, Path(tmp))
+            print(f"\n# class view presence, {args.presence_trials} trials (1 trampoline process, liveliness + 1 Hz heartbeat)")
+            print(f"process start -> online: median {statistics.median(ups):.2f} s, max {max(ups):.2f} s "
+                  "(includes Python start-up)")
+            print(f"SIGKILL -> offline:      median {1000 * statistics.median(downs):.1f} ms, "
+                  f"max {1000 * max(downs):.1f} ms (heartbeat timeout alone would be 3 s)")
     return 0
 
 
