@@ -125,8 +125,10 @@ class Subscriber:
             message = self._queue.popleft()
             mtype = message.get("type", "")
             self._queued_by_type[mtype] -= 1
-            # A snapshot with a newer one of its type behind it is stale: skip to the newer one.
-            if mtype in DROPPABLE_TYPES and self._queued_by_type[mtype] > 0:
+            # A snapshot with many newer ones of its type behind it is stale: skip toward the newest.
+            # A few behind is only scheduling jitter of the writer, not a slow reader: keep them,
+            # or every client would lose frames whenever the event loop is a frame late.
+            if mtype in DROPPABLE_TYPES and self._queued_by_type[mtype] > self.maxsize // 8:
                 self.dropped += 1
                 continue
             self.delivered += 1
