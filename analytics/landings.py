@@ -47,6 +47,7 @@ class _Phase:
     next_t: float | None = None  # time of the first unloaded frame after the last sample
     last_loaded_t: float = 0.0
     peak: int = 0
+    final_checked: int = -1  # the peak whose last chance (N frames after it) has been taken
     emitted: bool = False
     foot_first_t: dict[int, float] = field(default_factory=dict)
 
@@ -175,13 +176,19 @@ class LandingDetector:
         samples = phase.samples
         peak = samples[phase.peak]
         since = frame - peak.frame
-        if since < 1 or since > s.max_delay_frames:
+        if since < 1:
             return None
         if since < s.max_delay_frames:
             after = len(samples) - 1 - phase.peak
             last = samples[-1]
             if not (after >= s.confirm_frames and last.frame == frame and peak.depth - last.depth >= s.turn_mm):
                 return None
+        else:
+            # N frames on (or the first frame after them, when the source dropped frames): the
+            # peak's last chance; a peak that fails here is not looked at again
+            if phase.final_checked == phase.peak:
+                return None
+            phase.final_checked = phase.peak
         prev = self._last_contact
         if prev is None or len(samples) < s.min_contact_frames or peak.depth < s.min_peak_depth_mm:
             return None

@@ -195,3 +195,17 @@ def test_a_deep_foot_lost_just_after_a_false_peak_does_not_fire_early():
     clean = run(two_feet(left))
     got = run(frames)
     assert [L.frame for _, L in got] == [L.frame for _, L in clean]
+
+
+def test_frames_dropped_after_a_peak_do_not_lose_the_landing():
+    depths = hops(3)
+    frames = two_feet(depths)
+    clean = run(frames)
+    a = JumpAnalyzer(FPS)
+    got = []
+    skip = {L.frame + d for _, L in clean for d in range(1, 7)}  # the source drops 6 frames after each peak
+    for k, f in enumerate(frames):
+        if k not in skip:
+            got += a.update(k, k / FPS, f).landings
+    assert [L.frame for L in got] == [L.frame for _, L in clean]
+    assert all(L.emitted_frame == L.frame + 7 for L in got)
