@@ -228,7 +228,7 @@ class Renderer:
         if canvas.dtype == np.uint8:
             crop[...] = np.clip(crop.astype(np.float32) * (1.0 - m)[..., None] + 0.5, 0, 255).astype(np.uint8)
         else:
-            crop *= 1.0 - m
+            crop *= (1.0 - m)[..., None] if canvas.ndim == 3 else 1.0 - m
         return (y0, y1, x0, x1)
 
     def render(self, view: View, gain: float, rng: np.random.Generator) -> np.ndarray:

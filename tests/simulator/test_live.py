@@ -23,3 +23,16 @@ def test_frame_times_follow_fps():
     assert [f.index for f in frames] == [0, 1, 2]
     assert np.allclose([f.t_s for f in frames], [0, 1 / 60, 2 / 60])
     assert {t.foot for t in frames[0].truth} == {"left", "right"}
+
+
+def test_robot_jig_other_lighting_differs_and_is_deterministic():
+    from simulator.jig import RobotJig
+    from simulator.scene import SceneParams, other_lighting
+
+    base = SceneParams()
+    a = RobotJig(base, seed=4).render(100.0, 50.0, 30.0)
+    b = RobotJig(base, seed=4).render(100.0, 50.0, 30.0)
+    c = RobotJig(other_lighting(base), seed=4).render(100.0, 50.0, 30.0)
+    assert np.array_equal(a.image, b.image) and a.actual == b.actual
+    assert a.commanded == (100.0, 50.0, 30.0) and max(abs(p - q) for p, q in zip(a.actual, a.commanded)) < 1.0
+    assert np.abs(a.image.astype(int) - c.image.astype(int)).mean() > 5
