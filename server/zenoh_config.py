@@ -7,10 +7,11 @@ multicast scouting off and gives explicit loopback endpoints gets exactly that e
 
 from __future__ import annotations
 
+import asyncio
 import json
 import re
-from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from collections.abc import Awaitable, Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     import zenoh
@@ -79,3 +80,29 @@ def build_config(
     if not multicast_scouting:
         config.insert_json5("scouting/multicast/enabled", "false")
     return config
+
+
+async def open_session(
+    config: zenoh.Config,
+    on_failure: Callable[[Exception, float], None],
+    *,
+    run: Callable[..., Awaitable[Any]] = asyncio.to_thread,
+    initial_s: float = 0.5,
+    max_s: float = 30.0,
+) -> zenoh.Session:
+    """Open a Zenoh session off the event loop, retrying with backoff until it opens.
+
+    ``on_failure(exc, retry_in_s)`` hears of each failure (a port in use, no router yet for a
+    client); ``run(fn, *args)`` runs the blocking ``zenoh.open`` (default: a worker thread).
+    Cancel the awaiting task to give up.
+    """
+    import zenoh
+
+    delay = initial_s
+    while True:
+        try:
+            return await run(zenoh.open, config)
+        except Exception as exc:
+            on_failure(exc, delay)
+            await asyncio.sleep(delay)
+            delay = min(delay * 2, max_s)

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from server.bus import MessageBus, Subscriber, SubscriberStalled
 from server.messages import dumps
-from server.zenoh_config import build_config, check_key_chunk
+from server.zenoh_config import build_config, check_key_chunk, open_session
 
 if TYPE_CHECKING:
     import zenoh
@@ -39,8 +39,6 @@ PUBLISHED_TYPES = ("contacts", "landing", "session", "status")
 # Events are never dropped on the way out; snapshots are superseded by the next one.
 _BLOCKING_TYPES = frozenset({"landing", "session"})
 _MAX_QUERIES_IN_FLIGHT = 16
-_RETRY_INITIAL_S = 0.5
-_RETRY_MAX_S = 30.0
 
 
 def encode(message: dict[str, Any]) -> bytes:
@@ -174,19 +172,16 @@ class ZenohLink:
         self.error = error
 
     async def _run(self) -> None:
-        import zenoh
-
         loop = asyncio.get_running_loop()
-        delay = _RETRY_INITIAL_S
-        while self._session is None:
-            try:
-                self._session = await loop.run_in_executor(self._executor, zenoh.open, self._config)
-            except Exception as exc:
-                self.state = "error"
-                self.retries += 1
-                self._fail(f"cannot open a session ({self.settings.mode}): {exc}")
-                await asyncio.sleep(delay)
-                delay = min(delay * 2, _RETRY_MAX_S)
+
+        def failed(exc: Exception, retry_in_s: float) -> None:
+            self.state = "error"
+            self.retries += 1
+            self._fail(f"cannot open a session ({self.settings.mode}): {exc}")
+
+        self._session = await open_session(
+            self._config, failed, run=lambda fn, *a: loop.run_in_executor(self._executor, fn, *a)
+        )
         try:
             self._declare(self._session)
         except Exception as exc:

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from server.class_view.roster import ClassRoster
-from server.zenoh_config import build_config, check_key_chunk
+from server.zenoh_config import build_config, check_key_chunk, open_session
 
 if TYPE_CHECKING:
     import zenoh
@@ -68,18 +68,11 @@ class ClassFeed:
         return self.state == "running"
 
     async def _open(self) -> None:
-        import zenoh
+        def failed(exc: Exception, retry_in_s: float) -> None:
+            self.state, self.error = "error", f"cannot open a Zenoh session: {exc}"
+            log.warning("class view: %s; retrying in %.1f s", self.error, retry_in_s)
 
-        delay = 0.5
-        while self._session is None:
-            try:
-                self._session = await asyncio.to_thread(zenoh.open, self._config)
-            except Exception as exc:
-                self.state, self.error = "error", f"cannot open a Zenoh session: {exc}"
-                log.warning("class view: %s; retrying in %.1f s", self.error, delay)
-                await asyncio.sleep(delay)
-                delay = min(delay * 2, 30.0)
-        session = self._session
+        session = self._session = await open_session(self._config, failed)
         self._entities.append(session.declare_subscriber(f"{self.key_prefix}/*/**", self._on_sample))
         self._entities.append(
             session.liveliness().declare_subscriber(f"{self.key_prefix}/*/alive", self._on_liveliness, history=True)

@@ -58,3 +58,29 @@ def processes(tmp_path):
     procs = Processes(tmp_path)
     yield procs
     procs.stop_all()
+
+
+async def _until(fetch, predicate, timeout_s: float, what: str):
+    """Await ``fetch()`` until ``predicate`` holds on its result; fails after ``timeout_s``."""
+    import asyncio
+    import time
+
+    import httpx
+
+    deadline = time.monotonic() + timeout_s
+    last = None
+    while time.monotonic() < deadline:
+        try:
+            last = await fetch()
+            if predicate(last):
+                return last
+        except (httpx.HTTPError, KeyError, ValueError) as exc:
+            last = exc
+        await asyncio.sleep(0.1)
+    raise AssertionError(f"{what}: not within {timeout_s} s; last: {last!r}")
+
+
+@pytest.fixture
+def until():
+    """``await until(fetch, predicate, timeout_s, what)``: a bounded wait on a condition."""
+    return _until

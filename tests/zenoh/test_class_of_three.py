@@ -19,21 +19,6 @@ DEVICES = ("gym-a", "gym-b", "gym-c")
 pytestmark = pytest.mark.slow
 
 
-async def until(fetch, predicate, timeout_s: float, what: str):
-    """Call ``fetch`` until ``predicate`` holds on its result; bounded in time."""
-    deadline = time.monotonic() + timeout_s
-    last = None
-    while time.monotonic() < deadline:
-        try:
-            last = await fetch()
-            if predicate(last):
-                return last
-        except (httpx.HTTPError, ValueError, KeyError) as exc:
-            last = exc
-        await asyncio.sleep(0.2)
-    raise AssertionError(f"{what}: not within {timeout_s} s; last: {last!r}")
-
-
 def tiles(body) -> dict:
     return {t["device_id"]: t for t in body["trampolines"]}
 
@@ -43,7 +28,7 @@ def rest_jumps(summary) -> int:
     return int(figures.get("jump_count", summary["session"]["landing_count"]))
 
 
-def test_three_trampolines_in_one_class_view(tmp_path, free_port, processes):
+def test_three_trampolines_in_one_class_view(tmp_path, free_port, processes, until):
     router = f"tcp/127.0.0.1:{free_port()}"
     config = tmp_path / "trampoline.toml"
     # Relative paths in a config file are taken from its folder: point at the repository's files.

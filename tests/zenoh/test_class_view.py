@@ -23,20 +23,17 @@ def class_view_args(http_port: int, zenoh_port: int, offline_after: float = 1.5)
             "--offline-after", str(offline_after), "--push-interval", "0.2"]
 
 
-async def poll(url: str, predicate, timeout_s: float = 15.0):
-    """GET url until predicate(json) holds; the last answer (bounded in time)."""
-    deadline = time.monotonic() + timeout_s
-    body = None
-    async with httpx.AsyncClient(timeout=2.0) as client:
-        while time.monotonic() < deadline:
-            try:
-                body = (await client.get(url)).json()
-                if predicate(body):
-                    return body
-            except httpx.HTTPError:
-                pass
-            await asyncio.sleep(0.1)
-    raise AssertionError(f"{url}: condition not met within {timeout_s} s; last answer {body}")
+def poller(until):
+    """``await poll(url, predicate, timeout_s)``: GET url until predicate(json) holds (bounded)."""
+
+    async def poll(url: str, predicate, timeout_s: float = 15.0):
+        async with httpx.AsyncClient(timeout=2.0) as client:
+            async def fetch():
+                return (await client.get(url)).json()
+
+            return await until(fetch, predicate, timeout_s, url)
+
+    return poll
 
 
 def by_id(body):
@@ -52,7 +49,8 @@ def class_view(free_port, processes):
     assert "Traceback" not in out, out
 
 
-def test_class_view_aggregates_links_and_sees_one_leave(class_view):
+def test_class_view_aggregates_links_and_sees_one_leave(class_view, until):
+    poll = poller(until)
     base, zenoh_port = class_view
     settings = ZenohSettings(connect=(f"tcp/127.0.0.1:{zenoh_port}",), listen=("tcp/127.0.0.1:0",),
                              multicast_scouting=False)
@@ -110,7 +108,8 @@ def test_class_view_aggregates_links_and_sees_one_leave(class_view):
     asyncio.run(main())
 
 
-def test_class_page_and_static_files_are_served(class_view):
+def test_class_page_and_static_files_are_served(class_view, until):
+    poll = poller(until)
     base, _ = class_view
 
     async def main():

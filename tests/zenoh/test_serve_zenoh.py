@@ -24,21 +24,7 @@ REPO = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.slow
 
 
-async def until(fetch, predicate, timeout_s: float, what: str):
-    deadline = time.monotonic() + timeout_s
-    last = None
-    while time.monotonic() < deadline:
-        try:
-            last = await fetch()
-            if predicate(last):
-                return last
-        except (httpx.HTTPError, KeyError, ValueError) as exc:
-            last = exc
-        await asyncio.sleep(0.1)
-    raise AssertionError(f"{what}: not within {timeout_s} s; last: {last!r}")
-
-
-def test_serve_survives_a_missing_router_then_joins_it_with_one_schema(tmp_path, free_port, processes):
+def test_serve_survives_a_missing_router_then_joins_it_with_one_schema(tmp_path, free_port, processes, until):
     router = f"tcp/127.0.0.1:{free_port()}"
     port = free_port()
     config = tmp_path / "trampoline.toml"
@@ -122,7 +108,7 @@ def test_serve_survives_a_missing_router_then_joins_it_with_one_schema(tmp_path,
     assert "Traceback" not in logs["serve"], logs["serve"]
 
 
-def test_no_zenoh_flag_turns_it_off(tmp_path, free_port, processes):
+def test_no_zenoh_flag_turns_it_off(tmp_path, free_port, processes, until):
     port = free_port()
     processes.start("serve", [sys.executable, "-m", "trampoline", "serve", "--no-zenoh", "--port", str(port),
                               "--data-dir", str(tmp_path / "data"), "--log-level", "warning"], REPO)
