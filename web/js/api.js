@@ -38,7 +38,13 @@ export function errorMessage(body, fallback) {
   const detail = body.detail ?? body.error ?? body.message;
   if (typeof detail === "string") return detail;
   if (Array.isArray(detail)) {
-    return detail.map((d) => (d.loc ? `${d.loc.filter((p) => p !== "body").join(".")}: ${d.msg}` : d.msg || JSON.stringify(d))).join("; ");
+    return detail
+      .map((d) => {
+        if (d.where || d.problem) return `${String(d.where || "").replace(/^body\./, "")}: ${d.problem}`;
+        if (d.loc) return `${d.loc.filter((p) => p !== "body").join(".")}: ${d.msg}`;
+        return d.msg || JSON.stringify(d);
+      })
+      .join("; ");
   }
   if (detail && typeof detail === "object") return detail.message || JSON.stringify(detail);
   return fallback;

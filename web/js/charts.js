@@ -59,7 +59,7 @@ export function lineChart(el, { series, data, xLabel = "", xIsTime = false, heig
  * cheap; the redraw happens at most once per animation frame.
  */
 export class RollingChart {
-  constructor(el, { label, unit = "", colour = "#ffb020", windowS = 180, height = 170, emptyText = "waiting for the first value…" }) {
+  constructor(el, { label, unit = "", colour = "#ffb020", windowS = 180, height = 150, emptyText = "waiting for the first value…" }) {
     this.el = el;
     this.windowS = windowS;
     this.xs = [];
@@ -71,10 +71,13 @@ export class RollingChart {
       xIsTime: true,
       height,
     });
+    // Until the first value the chart is hidden behind a line saying what will come.
     this.empty = document.createElement("p");
     this.empty.className = "empty";
     this.empty.textContent = emptyText;
     el.after(this.empty);
+    el.hidden = true;
+    this.height = height;
   }
 
   /** Add a value at time `tS` (seconds since the epoch; default now). Missing values are skipped. */
@@ -82,7 +85,11 @@ export class RollingChart {
     if (typeof y !== "number" || !Number.isFinite(y)) return;
     this.xs.push(tS);
     this.ys.push(y);
-    this.empty.hidden = true;
+    if (this.el.hidden) {
+      this.el.hidden = false;
+      this.empty.hidden = true;
+      this.plot.setSize(sizeOf(this.el, this.height));
+    }
     while (this.xs.length && this.xs[0] < tS - this.windowS) {
       this.xs.shift();
       this.ys.shift();

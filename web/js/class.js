@@ -5,7 +5,7 @@
 import { TrampolineStream, streamUrl } from "./stream.js";
 import { bindConnection } from "./connection.js";
 import { api, ApiError } from "./api.js";
-import { fmt } from "./figures.js";
+import { fmt, pick } from "./figures.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -41,7 +41,8 @@ function tile(t) {
 
   const rate = document.createElement("div");
   rate.className = "rate";
-  rate.textContent = s && typeof s.jumps_per_minute === "number" ? `${fmt(s.jumps_per_minute, 0)} jumps/min` : "– jumps/min";
+  const jpm = s ? s.jumps_per_minute ?? pick(s.figures, "jumps_per_min_rolling", "jumps_per_min") : undefined;
+  rate.textContent = typeof jpm === "number" ? `${fmt(jpm, 0)} jumps/min` : "– jumps/min";
 
   const state = document.createElement("div");
   state.className = "state";
@@ -68,6 +69,8 @@ function render(trampolines) {
 async function main() {
   try {
     render((await api("/api/class")).trampolines);
+    // Served by the class aggregator, which has no live stream, history or game of its own.
+    for (const a of document.querySelectorAll("header nav a:not([aria-current])")) a.hidden = true;
   } catch (err) {
     if (err instanceof ApiError && err.status === 404) {
       // A trampoline's own server has no class API: say where the class view lives, and stay quiet.

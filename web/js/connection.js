@@ -14,6 +14,20 @@ function latencyText(status) {
   return "";
 }
 
+/** Say on the page when the camera or the estimator does not work (the stream then carries no feet). */
+function showProblems(banner, status) {
+  const problems = [];
+  const source = status.source;
+  if (source && source.state && source.state !== "running") {
+    problems.push(`Camera ${source.state}${source.error ? `: ${source.error}` : ""}${source.retries ? ` (retry ${source.retries})` : ""}`);
+  }
+  const est = status.estimator;
+  if (est && est.ready === false) problems.push(`Estimator not ready${est.error ? `: ${est.error}` : ""}`);
+  if (status.storage && status.storage.error) problems.push(`Storage: ${status.storage.error}`);
+  banner.textContent = problems.join(" · ");
+  banner.hidden = problems.length === 0;
+}
+
 /**
  * Keep a header's indicator in step with `stream`.
  * @param {import("./stream.js").TrampolineStream} stream
@@ -27,7 +41,11 @@ export function bindConnection(stream, { rateType = "contacts", extra = () => ""
   let lastStatus = null;
   let retryUntil = 0;
 
-  stream.on("status", (m) => (lastStatus = m));
+  const banner = document.getElementById("source-banner");
+  stream.on("status", (m) => {
+    lastStatus = m;
+    if (banner) showProblems(banner, m);
+  });
   stream.on("state", ({ state, retryInMs }) => {
     box.dataset.state = state;
     word.textContent = state;
@@ -44,10 +62,6 @@ export function bindConnection(stream, { rateType = "contacts", extra = () => ""
       const lat = latencyText(lastStatus);
       if (lat) parts.push(lat);
       if (stream.rttMs !== null) parts.push(`rtt ${fmt(stream.rttMs)} ms`);
-      const source = lastStatus && lastStatus.source;
-      if (source && source.state && source.state !== "running") {
-        parts.push(`camera ${source.state}${source.error ? `: ${source.error}` : ""}`);
-      }
       const more = extra();
       if (more) parts.push(more);
     } else if (retryUntil) {

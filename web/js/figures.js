@@ -4,35 +4,49 @@
 // (`_mm`, `_s`, `_kcal`, ...), so a figure added to the analytics appears without a page change.
 
 const UNITS = [
+  ["_s_per_min", "s/min"],
+  ["_mm_per_min", "mm/min"],
   ["_mm", "mm"],
   ["_ms", "ms"],
   ["_s", "s"],
   ["_kcal", "kcal"],
+  ["_met", "MET"],
   ["_bpm", "bpm"],
   ["_hz", "Hz"],
   ["_pct", "%"],
-  ["_percent", "%"],
+  ["_cm2", "cm²"],
+  ["_deg", "°"],
   ["_kg", "kg"],
 ];
 
-// Preferred order and labels for the figures a coach looks at first.
+// Preferred order and labels for the figures a coach looks at first (analytics.SessionFigures;
+// definitions in docs/analytics.md).
 const KNOWN = {
   jump_count: "jumps",
   duration_s: "duration",
-  jumps_per_minute: "jumps / min",
-  jumps_per_minute_rolling: "jumps / min (now)",
-  rolling_jumps_per_minute: "jumps / min (now)",
+  jumps_per_min_rolling: "jumps / min now",
+  jumps_per_min: "jumps / min overall",
   mean_jump_height_mm: "mean height",
   best_jump_height_mm: "best height",
-  max_jump_height_mm: "best height",
   mean_peak_depth_mm: "mean depth",
-  mean_depth_mm: "mean depth",
-  intensity: "intensity",
-  intensity_score: "intensity",
+  intensity_met: "intensity now",
   intensity_zone: "zone",
+  mean_intensity_met: "mean intensity",
   energy_kcal: "energy",
-  kcal: "energy",
+  bpm: "rhythm now",
+  target_bpm: "target",
+  on_beat_pct: "on the beat",
+  interval_cv_pct: "rhythm spread (CV)",
+  depth_symmetry_pct: "depth asymmetry L−R",
+  left_landings: "left-foot landings",
+  right_landings: "right-foot landings",
+  two_foot_landings: "two-foot landings",
+  centre_offset_mm: "drift from centre",
+  ellipse95_area_cm2: "dispersion (95 % ellipse)",
 };
+
+// Figures kept out of the list: bookkeeping, not for the coach.
+const HIDDEN = new Set(["start_t_s"]);
 
 /** A number rounded for display: integers stay, others get `digits` decimals; "–" for missing. */
 export function fmt(value, digits = 1) {
@@ -69,6 +83,7 @@ export function labelOf(key) {
 /** The display text of one figure value; nested objects become "a 1.0 · b 2.0". */
 export function valueText(key, value) {
   if (key === "duration_s") return fmtDuration(value);
+  if (key === "bpm" || key === "target_bpm") return typeof value === "number" ? `${fmt(value, 0)} BPM` : fmt(value);
   if (Array.isArray(value)) return value.length <= 6 ? value.map((v) => fmt(v)).join(", ") : `${value.length} values`;
   if (value && typeof value === "object") {
     return Object.entries(value)
@@ -79,18 +94,20 @@ export function valueText(key, value) {
   return fmt(value);
 }
 
-/** Fill a <dl> with one <div><dt/><dd/></div> per figure (known keys first). */
-export function renderFigures(dl, figures, { skip = [] } = {}) {
+/** Fill a <dl> with one <div><dt/><dd/></div> per figure (known keys first; `only`: just these keys; `skipMissing`: leave out null values). */
+export function renderFigures(dl, figures, { only = null, skipMissing = false } = {}) {
   dl.replaceChildren();
   if (!figures || typeof figures !== "object") return;
-  const keys = Object.keys(figures).filter((k) => !skip.includes(k));
+  const keys = Object.keys(figures).filter(
+    (k) => !HIDDEN.has(k) && (!only || only.includes(k)) && !(skipMissing && (figures[k] === null || figures[k] === undefined)),
+  );
   const known = Object.keys(KNOWN).filter((k) => keys.includes(k));
   const rest = keys.filter((k) => !(k in KNOWN)).sort();
   for (const key of [...known, ...rest]) {
     const [label, unit] = labelOf(key);
     const value = figures[key];
     const text = valueText(key, value);
-    const showUnit = unit && typeof value === "number" && key !== "duration_s";
+    const showUnit = unit && typeof value === "number" && !["duration_s", "bpm", "target_bpm"].includes(key);
     const item = document.createElement("div");
     const dt = document.createElement("dt");
     const dd = document.createElement("dd");

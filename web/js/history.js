@@ -98,7 +98,7 @@ function showSummary(id, session, summary, landings) {
   $("export-summary").href = `/api/sessions/${id}/summary.json`;
   $("export-summary").setAttribute("download", `session-${id}-summary.json`);
 
-  renderFigures($("figures"), figures);
+  renderFigures($("figures"), figures, { skipMissing: true });
   if (!Object.keys(figures).length) $("figures").textContent = "No figures for this session.";
 
   const rows = landings.filter((l) => typeof l.t_s === "number").sort((a, b) => a.t_s - b.t_s);
@@ -132,7 +132,7 @@ function showSummary(id, session, summary, landings) {
   $("heatmap-note").textContent = n ? `${n} landings.` : "No landings.";
 
   renderSymmetry(rows, figures);
-  renderRhythm(rows, s.target_bpm ?? pick(figures, "target_bpm"));
+  renderRhythm(rows, figures, s.target_bpm ?? pick(figures, "target_bpm"));
 }
 
 function chartOrEmpty(el, n, make) {
@@ -147,47 +147,41 @@ function chartOrEmpty(el, n, make) {
   make();
 }
 
-const mean = (xs) => (xs.length ? xs.reduce((a, b) => a + b, 0) / xs.length : null);
-
-/** Left/right: the mean peak depth under each side (landings carry left_depth_mm / right_depth_mm), and one-foot landings by side. */
+/**
+ * Left/right symmetry. The analytics' `depth_symmetry_pct` is the mean over two-foot landings of
+ * (left - right) / mean(left, right) x 100, so the left share of the depth is 50 + SI / 4 %.
+ * One-foot landings by side come from `left_landings` / `right_landings`.
+ */
 function renderSymmetry(rows, figures) {
   const box = $("symmetry");
   box.replaceChildren();
-  const left = rows.map((l) => l.left_depth_mm).filter((v) => typeof v === "number");
-  const right = rows.map((l) => l.right_depth_mm).filter((v) => typeof v === "number");
-  const oneFoot = { left: 0, right: 0 };
-  for (const l of rows) {
-    if (l.feet === 1 && Array.isArray(l.sides) && l.sides.length === 1 && l.sides[0] in oneFoot) oneFoot[l.sides[0]] += 1;
-  }
-  const mL = mean(left);
-  const mR = mean(right);
-  if (mL === null || mR === null || mL + mR <= 0) {
-    const p = document.createElement("p");
+  const si = pick(figures, "depth_symmetry_pct");
+  const p = document.createElement("p");
+  const oneFoot = `one-foot landings: ${fmt(pick(figures, "left_landings"))} left, ${fmt(pick(figures, "right_landings"))} right; two-foot: ${fmt(pick(figures, "two_foot_landings"))}.`;
+  if (typeof si !== "number") {
     p.className = "empty";
-    const fig = pick(figures, "symmetry", "symmetry_pct", "left_right_symmetry");
-    p.textContent = fig !== undefined ? `Symmetry (session figure): ${typeof fig === "object" ? JSON.stringify(fig) : fmt(fig)}` : "No per-side depths in these landings.";
+    p.textContent = `No two-foot landings with both depths measured; ${oneFoot}`;
     box.append(p);
     return;
   }
-  const leftPct = (100 * mL) / (mL + mR);
+  const leftPct = Math.max(0, Math.min(100, 50 + si / 4));
   const bar = document.createElement("div");
   bar.className = "bar";
   const l = document.createElement("div");
   l.className = "l";
   l.style.width = `${leftPct}%`;
-  l.textContent = `L ${leftPct.toFixed(0)}%`;
+  l.textContent = `L ${leftPct.toFixed(1)}%`;
   const r = document.createElement("div");
   r.className = "r";
   r.style.width = `${100 - leftPct}%`;
-  r.textContent = `R ${(100 - leftPct).toFixed(0)}%`;
+  r.textContent = `R ${(100 - leftPct).toFixed(1)}%`;
   bar.append(l, r);
-  const p = document.createElement("p");
-  p.textContent = `Share of landing depth: mean ${fmt(mL, 0)} mm left, ${fmt(mR, 0)} mm right over ${Math.min(left.length, right.length)} two-foot landings; one-foot landings: ${oneFoot.left} left, ${oneFoot.right} right.`;
+  p.textContent = `Share of landing depth, left vs right (asymmetry index ${si >= 0 ? "+" : ""}${fmt(si)} %: positive = left deeper); ${oneFoot}`;
   box.append(bar, p);
 }
 
-/** Rhythm: the interval between landings over the session, its median, spread and the target. */
-function renderRhythm(rows, targetBpm) {
+/** Rhythm: the interval between landings over the session (chart), with the analytics' figures (text). */
+function renderRhythm(rows, figures, targetBpm) {
   const t = [];
   const intervals = [];
   for (let i = 1; i < rows.length; i++) {
@@ -199,22 +193,26 @@ function renderRhythm(rows, targetBpm) {
     $("chart-rhythm").replaceChildren();
     return;
   }
-  const sorted = [...intervals].sort((a, b) => a - b);
-  const q = (f) => sorted[Math.min(sorted.length - 1, Math.floor(f * sorted.length))];
-  const median = q(0.5);
-  const iqr = q(0.75) - q(0.25);
-  let text = `Median interval ${fmt(median, 3)} s (${fmt(60 / median, 0)} BPM), spread (IQR) ${fmt(iqr * 1000, 0)} ms.`;
+  const parts = [];
+  const mean = pick(figures, "interval_mean_s");
+  if (typeof mean === "number") parts.push(`mean interval ${fmt(mean, 3)} s (${fmt(60 / mean, 0)} BPM)`);
+  const sd = pick(figures, "interval_sd_s");
+  const cv = pick(figures, "interval_cv_pct");
+  if (typeof sd === "number") parts.push(`spread ${fmt(sd * 1000, 0)} ms SD${typeof cv === "number" ? ` (CV ${fmt(cv)} %)` : ""}`);
   const series = [{ label: "interval", unit: "s", colour: "#3ccf6e" }];
   const data = [t, intervals];
   if (typeof targetBpm === "number" && targetBpm > 0) {
     const target = 60 / targetBpm;
-    const within = intervals.filter((v) => Math.abs(v - target) <= 0.1 * target).length;
-    text += ` Target ${fmt(targetBpm, 0)} BPM (${fmt(target, 3)} s): ${Math.round((100 * within) / intervals.length)}% of intervals within ±10%.`;
+    const onBeat = pick(figures, "on_beat_pct");
+    parts.push(`target ${fmt(targetBpm, 0)} BPM${typeof onBeat === "number" ? `: ${fmt(onBeat, 0)} % of intervals on the beat` : ""}`);
     series.push({ label: "target", unit: "s", colour: "#ffffff", points: false, dash: [6, 4] });
     data.push(intervals.map(() => target));
   }
-  $("rhythm-text").textContent = text;
-  lineChart($("chart-rhythm"), { series, data, xLabel: "session time (s)", height: 180, yRange: [0, Math.max(1.5 * median, q(0.95))] });
+  $("rhythm-text").textContent = parts.length ? `${parts.join("; ")}.` : "";
+  const sorted = [...intervals].sort((a, b) => a - b);
+  const median = sorted[Math.floor(sorted.length / 2)];
+  // A pause between sets is one huge interval: keep the scale on the jumping.
+  lineChart($("chart-rhythm"), { series, data, xLabel: "session time (s)", height: 180, yRange: [0, 2 * median] });
 }
 
 $("refresh").addEventListener("click", async () => {

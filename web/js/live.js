@@ -13,6 +13,11 @@ const $ = (id) => document.getElementById(id);
 const GAUGE_FULL_MM = 160;
 // Intervals used for the page's own jumps-per-minute estimate when no session figure gives one.
 const RATE_INTERVALS = 6;
+// The figures worth a glance during a session; History shows them all.
+const LIVE_FIGURES = [
+  "duration_s", "jumps_per_min_rolling", "mean_jump_height_mm", "best_jump_height_mm", "mean_peak_depth_mm",
+  "intensity_met", "intensity_zone", "energy_kcal", "bpm", "on_beat_pct", "depth_symmetry_pct",
+];
 
 const stream = new TrampolineStream({ contactsHz: 30 });
 const mat = new MatView($("mat"), { radiusMm: DEFAULT_MAT_RADIUS_MM });
@@ -21,6 +26,7 @@ const charts = {
   height: new RollingChart($("chart-height"), { label: "height", unit: "mm", colour: "#ffb020", emptyText: "one point per landing" }),
   intensity: new RollingChart($("chart-intensity"), {
     label: "intensity",
+    unit: "MET",
     colour: "#ff5a5a",
     emptyText: "The session's intensity score, once a session is running.",
   }),
@@ -105,9 +111,9 @@ function applySession(m) {
     // The server's count is the truth; between two session messages our own landings run ahead.
     if (typeof count === "number") state.jumpCount = Math.max(count, state.jumpCount);
     showFigures(figures);
-    const intensity = pick(figures, "intensity", "intensity_score");
+    const intensity = pick(figures, "intensity_met", "intensity");
     if (typeof intensity === "number") charts.intensity.push(intensity);
-    const rolling = pick(figures, "jumps_per_minute_rolling", "rolling_jumps_per_minute");
+    const rolling = pick(figures, "jumps_per_min_rolling", "jumps_per_minute_rolling");
     if (typeof rolling === "number") $("jpm").textContent = fmt(rolling, 0);
   } else if (m && state.session && (id === null || id === state.session.id)) {
     // The open session was stopped (here or elsewhere): keep its final figures in view.
@@ -124,7 +130,7 @@ function applySession(m) {
 
 function showFigures(figures) {
   state.lastFigures = figures;
-  renderFigures($("figures"), figures);
+  renderFigures($("figures"), figures, { only: LIVE_FIGURES, skipMissing: true });
   $("figures-empty").hidden = Object.keys(figures).length > 0;
 }
 
@@ -204,7 +210,7 @@ function setGauge(depthMm) {
 function setPeak(depthMm) {
   if (typeof depthMm !== "number") return;
   const peak = $("gauge-peak");
-  peak.style.top = `calc(${(Math.min(1, depthMm / GAUGE_FULL_MM) * 100).toFixed(1)}% - 3px)`;
+  peak.style.bottom = `calc(${(Math.min(1, depthMm / GAUGE_FULL_MM) * 100).toFixed(1)}% - 3px)`;
   peak.style.opacity = "1";
 }
 
@@ -218,7 +224,7 @@ function trackRate(tS) {
 
 /** Jumps per minute now: the session's rolling figure when it has one, else 60 / median recent interval. */
 function currentRate() {
-  const rolling = pick(state.session ? state.lastFigures : null, "jumps_per_minute_rolling", "rolling_jumps_per_minute");
+  const rolling = pick(state.session ? state.lastFigures : null, "jumps_per_min_rolling", "jumps_per_minute_rolling");
   if (typeof rolling === "number") return rolling;
   const t = state.landingTimes;
   if (t.length < 3) return null;

@@ -1,0 +1,204 @@
+"""The dashboard against a real `trampoline serve` with the simulated jumper, in headless Chromium.
+
+Each test opens pages in fresh contexts; any console error or uncaught exception fails it
+(the `pages` fixture). Screenshots of every page at tablet and phone size are kept in
+artifacts/screenshots/.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import expect
+from web_browser import (
+    EXPECTED_WHILE_SERVER_DOWN,
+    Pages,
+    Server,
+    free_port,
+    http_json,
+    http_text,
+    number_of,
+    screenshot,
+    serve_args,
+    by_testid,
+    wait_for,
+)
+
+pytestmark = pytest.mark.browser
+
+CONNECT_MS = 30_000
+# The simulated jumper starts standing and pauses between sets; on a loaded 2-core machine the
+# server may render and estimate well below 90 fps (simulated time then runs slower than the
+# clock), so waits for a landing are generous. They end as soon as the landing comes.
+LANDING_MS = 120_000
+
+
+def count_above(page, name: str, value: int, timeout_ms: int = LANDING_MS) -> int:
+    page.wait_for_function(
+        "([name, value]) => Number(document.querySelector(`[data-testid=\"${name}\"]`).textContent) > value",
+        arg=[name, value],
+        timeout=timeout_ms,
+    )
+    return number_of(page, name)
+
+
+def test_live_page_connects_and_the_jump_counter_rises(estimating_server: Server, pages: Pages) -> None:
+    server = estimating_server
+    page = pages.open(server.url + "/")
+    expect(by_testid(page, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
+    before = number_of(page, "jump-count")
+    after = count_above(page, "jump-count", before)
+    assert after > before
+    # The mat shows feet: the page received contacts with feet in them.
+    page.wait_for_function("() => window.trampoline.stream.rates.contacts > 0", timeout=CONNECT_MS)
+    screenshot(page, "live-tablet")
+    phone = pages.open(server.url + "/", viewport="phone")
+    expect(by_testid(phone, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
+    screenshot(phone, "live-phone")
+
+
+def _half_last_digit(text: str) -> float:
+    """Half a unit of the last digit written: the rounding a CSV value may carry."""
+    decimals = len(text.split(".", 1)[1]) if "." in text else 0
+    return 0.5 * 10.0**-decimals + 1e-9
+
+
+def _landing_rows_equal(csv_rows: list[dict[str, str]], json_rows: list[dict]) -> None:
+    assert len(csv_rows) == len(json_rows)
+    for got, want in zip(csv_rows, json_rows, strict=True):
+        for column in ("frame", "t_s", "x_mm", "y_mm", "depth_mm", "feet"):
+            text = got[column]
+            assert abs(float(text) - float(want[column])) <= _half_last_digit(text), (column, got, want)
+
+
+def test_session_started_and_stopped_from_the_page_then_exported(estimating_server: Server, pages: Pages) -> None:
+    server = estimating_server
+    page = pages.open(server.url + "/")
+    expect(by_testid(page, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
+    expect(by_testid(page, "session-stop")).to_be_disabled()
+
+    page.fill("#user", "Ada Browser")
+    page.fill("#weight", "61.5")
+    page.fill("#target-bpm", "110")
+    by_testid(page, "session-start").click()
+    expect(by_testid(page, "session-stop")).to_be_enabled(timeout=10_000)
+    expect(by_testid(page, "session-start")).to_be_disabled()
+
+    sessions = http_json(server.url + "/api/sessions")
+    sessions = sessions["sessions"] if isinstance(sessions, dict) else sessions
+    mine = [s for s in sessions if s["user"] == "Ada Browser"]
+    assert len(mine) == 1 and mine[0]["state"] == "open", mine
+    session_id = mine[0]["id"]
+    assert mine[0]["weight_kg"] == 61.5 and mine[0]["target_bpm"] == 110
+
+    # The counter restarts at the session and counts its landings.
+    counted = count_above(page, "jump-count", 0)
+    by_testid(page, "session-stop").click()
+    expect(by_testid(page, "session-start")).to_be_enabled(timeout=10_000)
+    expect(by_testid(page, "session-stop")).to_be_disabled()
+    stopped = http_json(f"{server.url}/api/sessions/{session_id}")
+    assert stopped["state"] == "stopped"
+    landings = http_json(f"{server.url}/api/sessions/{session_id}/landings.json")
+    landings = landings["landings"] if isinstance(landings, dict) else landings
+    assert len(landings) >= counted >= 1
+
+    history = pages.open(f"{server.url}/history.html?id={session_id}")
+    expect(by_testid(history, "summary-title")).to_contain_text(f"Session {session_id}", timeout=10_000)
+    expect(by_testid(history, "figures")).to_contain_text("jumps")
+    with history.expect_download(timeout=10_000) as info:
+        by_testid(history, "export-csv").click()
+    download = info.value
+    assert download.suggested_filename == f"session-{session_id}-landings.csv"
+    text = Path(download.path()).read_text()
+    rows = list(csv.DictReader(io.StringIO(text)))
+    assert list(rows[0])[:6] == ["frame", "t_s", "x_mm", "y_mm", "depth_mm", "feet"]
+    _landing_rows_equal(rows, landings)
+    assert text == http_text(f"{server.url}/api/sessions/{session_id}/landings.csv")
+
+    with history.expect_download(timeout=10_000) as info:
+        by_testid(history, "export-json").click()
+    assert info.value.suggested_filename == f"session-{session_id}-landings.json"
+
+    history.wait_for_function("() => document.querySelectorAll('#chart-height .uplot').length === 1")
+    screenshot(history, "history-tablet")
+    phone = pages.open(f"{server.url}/history.html?id={session_id}", viewport="phone")
+    expect(by_testid(phone, "summary-title")).to_contain_text(f"Session {session_id}", timeout=10_000)
+    screenshot(phone, "history-phone")
+    # The live page after the stop, for the README.
+    screenshot(page, "live-after-session-tablet")
+
+
+def test_game_scores_a_landing(estimating_server: Server, pages: Pages) -> None:
+    server = estimating_server
+    phone = pages.open(server.url + "/game/", viewport="phone")
+    page = pages.open(server.url + "/game/")
+    for p in (page, phone):
+        expect(by_testid(p, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
+        by_testid(p, "game-start").click()
+    count_above(page, "game-landings", 0)
+    score = number_of(page, "game-score")
+    entry = by_testid(page, "game-log").locator("li").first.inner_text()
+    assert entry.startswith("+") and "mm off" in entry, entry
+    points = int(entry[1:].split(":")[0])
+    assert 0 <= points <= 120 and score >= points
+    assert by_testid(page, "game-verdict").inner_text().split()[0] in ("Perfect!", "Great", "Good", "Miss")
+    screenshot(page, "game-tablet")
+    screenshot(phone, "game-phone")
+
+
+def test_game_points_rule(server: Server, pages: Pages) -> None:
+    """The scoring rule itself, from the page's own module: 50 for accuracy + 50 for timing."""
+    page = pages.open(server.url + "/game/")
+    points = page.evaluate(
+        """async () => {
+          const { landingPoints } = await import('/game/game.js');
+          return [landingPoints(0, 0, 0.6), landingPoints(110, 0.075, 0.6), landingPoints(300, -0.2, 0.6)];
+        }"""
+    )
+    assert points == [{"accuracy": 50, "timing": 50}, {"accuracy": 25, "timing": 25}, {"accuracy": 0, "timing": 0}]
+
+
+def test_reconnect_backoff_doubles_and_is_capped(server: Server, pages: Pages) -> None:
+    page = pages.open(server.url + "/")
+    delays = page.evaluate(
+        """async () => {
+          const { backoffDelayMs } = await import('/js/stream.js');
+          return [0, 1, 2, 3, 4, 5, 10].map((a) => backoffDelayMs(a, 500, 8000, () => 1))
+            .concat([backoffDelayMs(3, 500, 8000, () => 0)]);
+        }"""
+    )
+    assert delays == [500, 1000, 2000, 4000, 8000, 8000, 8000, 2000]
+
+
+def test_pages_reconnect_when_the_server_restarts(pages: Pages, tmp_path: Path) -> None:
+    pages.allowed = EXPECTED_WHILE_SERVER_DOWN
+    port = free_port()
+    args = serve_args(port, tmp_path / "data")
+    first = Server(args, port, tmp_path / "serve-1.log").start()
+    try:
+        page = pages.open(first.url + "/")
+        expect(by_testid(page, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
+    finally:
+        first.stop()
+    expect(by_testid(page, "connection-state")).to_have_text("reconnecting", timeout=15_000)
+    second = Server(args, port, tmp_path / "serve-2.log").start()
+    try:
+        expect(by_testid(page, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
+        # Data flows again: the new server's status and contacts reach the page.
+        page.wait_for_function("() => (window.trampoline.stream.rates.status || 0) > 0", timeout=CONNECT_MS)
+    finally:
+        second.stop()
+
+
+def test_every_page_loads_without_errors(server: Server, pages: Pages) -> None:
+    """History with its list, and the class page served by a single trampoline (which says where the class view is)."""
+    for viewport in ("tablet", "phone"):
+        page = pages.open(server.url + "/history.html", viewport=viewport)
+        wait_for(lambda: page.locator("#session-rows tr").count() > 0 or page.locator("#no-sessions").is_visible(), 10, "the session list")
+    # A single trampoline has no /api/class: the browser logs that 404, the page explains.
+    pages.allowed = ("status of 404",)
+    page = pages.open(server.url + "/class.html")
+    expect(page.locator("#class-message")).to_contain_text("trampoline class", timeout=10_000)
