@@ -128,7 +128,7 @@ class Runtime:
         if settings.zenoh.enabled:
             from server.zenoh_link import ZenohLink
 
-            self.zenoh = ZenohLink(settings.zenoh, settings.device.id, self.bus, self.store)
+            self.zenoh = ZenohLink(settings.zenoh, settings.device.id, self.bus, self.store, hello=self.hello)
             await self.zenoh.start()
 
     async def close(self) -> None:

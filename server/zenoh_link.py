@@ -5,7 +5,9 @@ Key expressions, for a device ``<id>`` under the prefix ``trampoline``:
 - ``trampoline/<id>/contacts | landing | session | status``: the WebSocket messages, byte for byte
   the same JSON (one schema, docs/protocol.md), encoding ``application/json``.
 - ``trampoline/<id>/sessions``, ``.../sessions/<n>`` and ``.../sessions/<n>/landings``: a
-  queryable answering the session list, one session, and a session's landings from the store.
+  queryable answering the session list, one session, and a session's landings from the store;
+  the same queryable answers ``trampoline/<id>/hello`` (the WebSocket's hello message) and
+  ``trampoline/<id>/status`` (the last status published), so a newcomer can ask who is there.
 - ``trampoline/<id>/alive``: a liveliness token, so a class view sees a trampoline vanish at once.
 
 Zenoh has no asyncio API: its callbacks run on Zenoh's threads and only hand the query to the
@@ -20,6 +22,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
@@ -59,6 +62,8 @@ class ZenohLink:
         The server's message bus; the link is one of its subscribers.
     store
         The session store the queryable reads (may be None: queries are then answered with an error).
+    hello
+        Builds the protocol's ``hello`` message (device, camera, calibration, fps), for queries.
     """
 
     def __init__(
@@ -68,12 +73,15 @@ class ZenohLink:
         bus: MessageBus,
         store: SessionStore | None,
         *,
+        hello: Callable[[], dict[str, Any]] | None = None,
         queue_size: int = 512,
     ) -> None:
         self.settings = settings
         self.device_id = device_id
         self.bus = bus
         self.store = store
+        self.hello = hello
+        self._last_status: bytes | None = None
         self.state = "disabled" if not settings.enabled else "idle"
         self.error: str | None = None
         self.retries = 0
@@ -206,7 +214,7 @@ class ZenohLink:
                 # Not `express`: Zenoh batches only under back-pressure, so an idle link adds no
                 # delay, and a busy one (30 trampolines, 2 cores) sends fewer, fuller frames.
             )
-        self._entities.append(session.declare_queryable(f"{self._prefix}/sessions/**", self._on_query))
+        self._entities.append(session.declare_queryable(f"{self._prefix}/**", self._on_query))
         self._entities.append(session.liveliness().declare_token(f"{self._prefix}/alive"))
 
     async def _pump(self, sub: Subscriber) -> None:
@@ -226,6 +234,8 @@ class ZenohLink:
                 continue
             try:
                 payload = encode(message)
+                if mtype == "status":
+                    self._last_status = payload
                 if mtype in _BLOCKING_TYPES:
                     await loop.run_in_executor(self._executor, publisher.put, payload)
                 else:
@@ -280,22 +290,35 @@ class ZenohLink:
         ``.../sessions`` gives the list (newest first), ``.../sessions/<n>`` one session each,
         ``.../sessions/<n>/landings`` that session's landings. A wildcard over session ids gives
         every session; landings of several sessions only when the query names ``landings``.
+        ``.../hello`` and ``.../status`` give those messages. A concrete key under sessions/
+        that does not exist raises LookupError (an error reply).
         """
         import zenoh
 
-        if self.store is None:
-            raise RuntimeError("no session store")
         query = zenoh.KeyExpr(queried)
-        base = f"{self._prefix}/sessions"
+        concrete = not any(c in queried for c in "*$")
         replies: list[tuple[str, bytes]] = []
+        if self.hello is not None and query.intersects(zenoh.KeyExpr(f"{self._prefix}/hello")):
+            replies.append((f"{self._prefix}/hello", encode(self.hello())))
+        last_status = self._last_status
+        if last_status is not None and query.intersects(zenoh.KeyExpr(f"{self._prefix}/status")):
+            replies.append((f"{self._prefix}/status", last_status))
+        base = f"{self._prefix}/sessions"
+        if not query.intersects(zenoh.KeyExpr(f"{base}/**")):
+            return replies
+        if self.store is None:
+            if concrete:
+                raise RuntimeError("no session store")
+            return replies
+        found: list[tuple[str, bytes]] = []
         records = [r.to_dict() for r in self.store.list_sessions()]
         if query.intersects(zenoh.KeyExpr(base)):
-            replies.append((base, encode({"type": "sessions", "device_id": self.device_id, "sessions": records})))
+            found.append((base, encode({"type": "sessions", "device_id": self.device_id, "sessions": records})))
         if query.intersects(zenoh.KeyExpr(f"{base}/*")):
             for record in records:
                 key = f"{base}/{record['id']}"
                 if query.intersects(zenoh.KeyExpr(key)):
-                    replies.append((key, encode({"type": "session_record", **record})))
+                    found.append((key, encode({"type": "session_record", **record})))
         landing_keys = [
             (record["id"], f"{base}/{record['id']}/landings")
             for record in records
@@ -304,10 +327,10 @@ class ZenohLink:
         if len(landing_keys) == 1 or queried.endswith("/landings"):
             for session_id, key in landing_keys:
                 landings = self.store.landings(session_id)
-                replies.append((key, encode({"type": "landings", "session_id": session_id, "landings": landings})))
-        if not replies and not any(c in queried for c in "*$"):
+                found.append((key, encode({"type": "landings", "session_id": session_id, "landings": landings})))
+        if not found and concrete:
             raise LookupError(f"{queried}: no such session or key on {self.device_id}")
-        return replies
+        return replies + found
 
 
 def _reply_all_and_drop(query: zenoh.Query, replies: list[tuple[str, bytes]]) -> None:

@@ -51,7 +51,8 @@ def test_publishes_bus_messages_as_protocol_json_and_answers_queries(tmp_path, f
 
     async def main():
         bus = MessageBus()
-        link = ZenohLink(link_settings(port), "t1", bus, store)
+        hello = {"type": "hello", "protocol": 1, "device_id": "t1", "fps": 90.0}
+        link = ZenohLink(link_settings(port), "t1", bus, store, hello=lambda: hello)
         await link.start()
         assert await link.wait_ready(10.0), link.status()
         other = await asyncio.to_thread(client_session, port)
@@ -108,7 +109,12 @@ def test_publishes_bus_messages_as_protocol_json_and_answers_queries(tmp_path, f
             assert [k for k, _ in every] == ["trampoline/t1/sessions"]
             missing = await asyncio.to_thread(get, "trampoline/t1/sessions/999/landings")
             assert missing[0][0] == "error" and "999" in missing[0][1]["message"]
-            assert link.status()["state"] == "running" and link.status()["queries"] == 4
+            # A newcomer asks who is there: the hello and the last status of every trampoline.
+            assert await asyncio.to_thread(get, "trampoline/t1/hello") == [("trampoline/t1/hello", hello)]
+            assert await asyncio.to_thread(get, "trampoline/*/status") == [
+                ("trampoline/t1/status", {"type": "status", "fps": 90.0})]
+            assert await asyncio.to_thread(get, "trampoline/t1/contacts") == []  # a stream, not history
+            assert link.status()["state"] == "running" and link.status()["queries"] == 7
             sub.undeclare()
             probe.undeclare()
         finally:
