@@ -37,6 +37,6 @@ VOLUME /data
 EXPOSE 8000 7447
 HEALTHCHECK --interval=30s --timeout=5s --start-period=60s \
   CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/health', timeout=4)"
-ENTRYPOINT ["trampoline", "serve", "--data-dir", "/data"]
 # Reachable from the LAN: state-changing endpoints then need the token printed at first start.
-CMD ["--host", "0.0.0.0"]
+# Arguments given to `docker run IMAGE ...` are added after these (e.g. --source /dev/video0).
+ENTRYPOINT ["trampoline", "serve", "--host", "0.0.0.0", "--data-dir", "/data"]
