@@ -107,7 +107,7 @@ function applySession(m) {
       state.landingTimes = [];
     }
     const figures = m.figures || {};
-    const count = pick(figures, "jump_count");
+    const count = pick(figures, "jump_count") ?? m.landing_count;
     // The server's count is the truth; between two session messages our own landings run ahead.
     if (typeof count === "number") state.jumpCount = Math.max(count, state.jumpCount);
     showFigures(figures);
