@@ -279,6 +279,9 @@ class ZenohLink:
         try:
             replies = await asyncio.to_thread(self._replies_for, str(query.key_expr))
             await loop.run_in_executor(self._executor, _reply_all_and_drop, query, replies)
+        except asyncio.CancelledError:
+            query.drop()  # closing: end the querier's get now rather than at its timeout
+            raise
         except Exception as exc:
             log.warning("zenoh: query %s failed: %s", query.key_expr, exc)
             with contextlib.suppress(Exception):
