@@ -11,7 +11,8 @@ WebSocket client per device) and measures, over the same run:
 - throughput: messages delivered per second against the N x 90 sent, and lost messages;
 - the fleet process's CPU (user + system, % of one core) while it publishes.
 
-- the class view's presence: process start to online, SIGKILL to offline.
+- the class view's presence: process start to online, SIGKILL to offline; and how long a
+  client-mode trampoline takes to be back once the gym's router is started again after a kill.
 
     .venv/bin/python bench/zenoh.py [--seconds 5] [--devices 1 10 30] [--hz 90] [--presence-trials 5]
 """
@@ -83,12 +84,13 @@ async def _drive(buses, hz: float, seconds: float) -> None:
     await asyncio.gather(*(one(i, bus) for i, bus in enumerate(buses)))
 
 
-async def _fleet_zenoh(n: int, endpoint: str, hz: float, seconds: float, ready: Path) -> None:
+async def _fleet_zenoh(n: int, endpoint: str, hz: float, seconds: float, ready: Path, mode: str = "peer") -> None:
     from server.bus import MessageBus
     from server.settings import ZenohSettings
     from server.zenoh_link import ZenohLink
 
-    settings = ZenohSettings(mode="peer", connect=(endpoint,), listen=("tcp/127.0.0.1:0",), multicast_scouting=False)
+    listen = ("tcp/127.0.0.1:0",) if mode == "peer" else ()
+    settings = ZenohSettings(mode=mode, connect=(endpoint,), listen=listen, multicast_scouting=False)
     buses = [MessageBus() for _ in range(n)]
     links = [ZenohLink(settings, d, bus, None) for d, bus in zip(device_ids(n), buses, strict=True)]
     for link in links:
@@ -159,8 +161,9 @@ async def _fleet_ws(n: int, port: int, hz: float, seconds: float, ready: Path) -
 
 def fleet_main(args: argparse.Namespace) -> int:
     ready = Path(args.ready)
-    if args.transport == "zenoh":
-        asyncio.run(_fleet_zenoh(args.fleet, args.endpoint, args.hz, args.seconds, ready))
+    if args.transport in ("zenoh", "zenoh-client"):
+        mode = "client" if args.transport == "zenoh-client" else "peer"
+        asyncio.run(_fleet_zenoh(args.fleet, args.endpoint, args.hz, args.seconds, ready, mode))
     else:
         asyncio.run(_fleet_ws(args.fleet, args.port, args.hz, args.seconds, ready))
     return 0
@@ -179,7 +182,7 @@ def _spawn_fleet(transport: str, n: int, hz: float, seconds: float, tmp: Path, *
     ready.unlink(missing_ok=True)
     cmd = [sys.executable, str(Path(__file__).resolve()), "--fleet", str(n), "--transport", transport,
            "--hz", str(hz), "--seconds", str(seconds), "--ready", str(ready)]
-    if transport == "zenoh":
+    if transport.startswith("zenoh"):
         cmd += ["--endpoint", kw["endpoint"]]
     else:
         cmd += ["--port", str(kw["port"])]
@@ -346,14 +349,58 @@ def measure_presence(trials: int, tmp: Path) -> tuple[list[float], list[float]]:
     return asyncio.run(main())
 
 
+def measure_router_restart(tmp: Path) -> float:
+    """Seconds from the gym router's process start (after a kill) to a client-mode trampoline online again."""
+    from server.class_view.feed import ClassFeed
+    from server.class_view.roster import ClassRoster
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router_cmd = [sys.executable, str(REPO / "scripts" / "zenoh_router.py"), "--listen", endpoint, "--no-multicast-scouting"]
+
+    async def main() -> float:
+        router = subprocess.Popen(router_cmd, stdout=subprocess.DEVNULL)
+        feed = ClassFeed(ClassRoster(offline_after_s=2.0), mode="client", connect=[endpoint], multicast_scouting=False)
+        proc = None
+        try:
+            await feed.start()
+            proc, _ready = _spawn_fleet("zenoh-client", 1, 90.0, 120.0, tmp, endpoint=endpoint)
+            device = device_ids(1)[0]
+
+            async def until(online: bool, limit_s: float) -> float:
+                t0 = time.monotonic()
+                while feed.roster.online(device, feed.clock()) != online:
+                    if time.monotonic() - t0 > limit_s:
+                        raise RuntimeError(f"{device} not {'online' if online else 'offline'} within {limit_s} s")
+                    await asyncio.sleep(0.01)
+                return time.monotonic() - t0
+
+            await until(True, 60.0)
+            router.kill()
+            router.wait(timeout=10)
+            await until(False, 10.0)
+            router = subprocess.Popen(router_cmd, stdout=subprocess.DEVNULL)
+            return await until(True, 60.0)
+        finally:
+            if proc is not None:
+                proc.kill()
+                proc.wait(timeout=30)
+            await feed.close()
+            router.kill()
+            router.wait(timeout=10)
+
+    return asyncio.run(main())
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="measured seconds per run (default 5)")
     parser.add_argument("--hz", type=float, default=90.0)
     parser.add_argument("--devices", type=int, nargs="+", default=[1, 10, 30])
     parser.add_argument("--presence-trials", type=int, default=5, help="kill/restart trials for the class view (0: none)")
+    parser.add_argument("--no-router-restart", dest="router_restart", action="store_false",
+                        help="skip the router restart measurement")
     parser.add_argument("--fleet", type=int, help=argparse.SUPPRESS)
-    parser.add_argument("--transport", choices=("zenoh", "ws"), help=argparse.SUPPRESS)
+    parser.add_argument("--transport", choices=("zenoh", "zenoh-client", "ws"), help=argparse.SUPPRESS)
     parser.add_argument("--endpoint", help=argparse.SUPPRESS)
     parser.add_argument("--port", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--ready", help=argparse.SUPPRESS)
@@ -390,6 +437,9 @@ def main() -> int:
                   "(includes Python start-up)")
             print(f"SIGKILL -> offline:      median {1000 * statistics.median(downs):.1f} ms, "
                   f"max {1000 * max(downs):.1f} ms (heartbeat timeout alone would be 3 s)")
+        if args.router_restart:
+            back = measure_router_restart(Path(tmp))
+            print(f"gym router killed and started again -> client-mode trampoline online: {back:.2f} s")
     return 0
 
 
