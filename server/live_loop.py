@@ -22,7 +22,7 @@ from typing import Any, Protocol
 
 from server.messages import contacts_message, landing_message, session_message
 from server.metrics import RateMeter, RollingStats, StageTimings
-from server.sources import Frame, Source, SourceUnavailable, frame_problem
+from server.sources import Frame, Pacer, Source, SourceUnavailable, frame_problem
 from server.storage import SessionRecord, SessionStore
 
 log = logging.getLogger("trampoline.server")
@@ -154,13 +154,16 @@ class SourceRunner:
 
     def _read_until_stopped(self) -> bool:
         """Read frames into the slot; True when the source ended by itself."""
+        pacer = Pacer(self.source.fps) if getattr(self.source, "needs_pacing", False) else None
         while not self._stop.is_set():
+            if pacer is not None:
+                pacer.wait()
             t0 = time.monotonic_ns()
             frame = self.source.read()
             if frame is None:
                 return True
             self.timings.add_ns("capture", time.monotonic_ns() - t0)
-            problem = frame_problem(frame.image)
+            problem = None if frame.contacts is not None else frame_problem(frame.image)
             if problem is not None:
                 self.bad_frames += 1
                 self.last_bad_frame = f"frame {frame.index}: {problem}"
@@ -310,7 +313,10 @@ class FrameProcessor:
         self.session_time_s = t_s if record is not None else None
         contacts: tuple[Any, ...] = ()
         estimator = self._current_estimator()
-        if estimator is not None:
+        if frame.contacts is not None:  # a replayed contact stream: nothing to estimate
+            contacts = frame.contacts
+            after_estimate = time.monotonic_ns()
+        elif estimator is not None:
             estimate = estimator.process(frame.image)
             after_estimate = time.monotonic_ns()
             self.timings.add_ns("estimate", after_estimate - start)

@@ -55,7 +55,8 @@ class ServerSettings(_Section):
 
 
 class SourceSettings(_Section):
-    # "sim", a video file path, "/dev/videoN" (or a bare camera index), or "picamera".
+    # "sim", a video file path, "/dev/videoN" (or a bare camera index), "picamera", or "replay"
+    # (a synthetic contact stream without rendering or estimator: benchmarks, demos on slow machines).
     kind: str = "sim"
     fps: float = Field(default=90.0, gt=0.0, le=1000.0)
     # Video files: replay at the file's own frame rate (true) or as fast as the estimator goes (false).

@@ -36,17 +36,21 @@ class Frame:
     ``image`` is (480, 640, 3) uint8 BGR once validated; ``t_s`` is the source's own time (the
     simulator's clock, a video's frame index / fps, a camera's time since it opened);
     ``capture_ns`` is ``time.monotonic_ns()`` when the frame was captured, for latency.
+    ``contacts``: set by a replayed contact stream (no image to estimate; ``image`` is None).
     """
 
     index: int
     t_s: float
     capture_ns: int
-    image: np.ndarray
+    image: np.ndarray | None
     truth: Any = None
+    contacts: tuple[Any, ...] | None = None
 
 
 def frame_problem(image: object) -> str | None:
     """Why ``image`` is not a usable frame, or None when it is (480x640 BGR uint8)."""
+    if image is None:
+        return "frame has no image"
     if not isinstance(image, np.ndarray):
         return f"frame is {type(image).__name__}, not a numpy array"
     if image.dtype != np.uint8:
@@ -60,6 +64,9 @@ class Source(Protocol):
     kind: str
     fps: float
     live: bool  # True: frames come at the source's pace and stale ones may be dropped
+    # True: read() returns at once (simulator, file, replay) and the caller paces it at fps;
+    # False: read() blocks until the device has a frame (cameras), or it runs unpaced.
+    needs_pacing: bool
 
     def open(self) -> None: ...
 
@@ -70,7 +77,7 @@ class Source(Protocol):
     def close(self) -> None: ...
 
 
-class _Pacer:
+class Pacer:
     """Sleeps so that successive frames are 1/fps apart on the monotonic clock."""
 
     def __init__(self, fps: float) -> None:
@@ -97,8 +104,8 @@ class SimulatorSource:
         self.seed = seed
         self.realtime = realtime
         self.live = realtime
+        self.needs_pacing = realtime
         self._sim: Any = None
-        self._pacer = _Pacer(fps)
 
     def open(self) -> None:
         try:
@@ -106,11 +113,8 @@ class SimulatorSource:
         except ImportError as exc:
             raise SourceUnavailable(f"sim: the simulator cannot be imported: {exc}") from None
         self._sim = SimulatedTrampoline(seed=self.seed, fps=self.fps)
-        self._pacer = _Pacer(self.fps)
 
     def read(self) -> Frame | None:
-        if self.realtime:
-            self._pacer.wait()
         sim_frame = self._sim.next_frame()
         return Frame(
             index=int(sim_frame.index),
@@ -128,6 +132,7 @@ class _OpenCVSource:
     """Shared by video files and V4L2 cameras: cv2.VideoCapture, reading BGR frames."""
 
     live = True
+    needs_pacing = False
 
     def __init__(self, target: str | int, fps: float) -> None:
         self.target = target
@@ -171,8 +176,8 @@ class VideoFileSource(_OpenCVSource):
         super().__init__(str(path), fps=0.0)
         self.realtime = realtime
         self.live = realtime
+        self.needs_pacing = realtime
         self.loop = loop
-        self._pacer: _Pacer | None = None
 
     def open(self) -> None:
         if not Path(self.target).is_file():
@@ -182,11 +187,8 @@ class VideoFileSource(_OpenCVSource):
 
         file_fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
         self.fps = file_fps if 0.0 < file_fps <= 1000.0 else 30.0
-        self._pacer = _Pacer(self.fps)
 
     def read(self) -> Frame | None:
-        if self.realtime and self._pacer is not None:
-            self._pacer.wait()
         image = self._grab()
         if image is None and self.loop and self._index > 0:
             import cv2
@@ -242,6 +244,7 @@ class PiCameraSource:
 
     kind = "picamera"
     live = True
+    needs_pacing = False
 
     def __init__(self, fps: float = 90.0) -> None:
         self.fps = fps
@@ -294,11 +297,11 @@ class PiCameraSource:
 
 
 def describe_kind(kind: str) -> str:
-    """Which adapter ``kind`` selects: "sim", "picamera", "v4l2" or "file"."""
+    """Which adapter ``kind`` selects: "sim", "replay", "picamera", "v4l2" or "file"."""
     if kind == "sim":
         return "sim"
-    if kind == "picamera":
-        return "picamera"
+    if kind in ("picamera", "replay"):
+        return kind
     if re.fullmatch(r"(?:/dev/video)?\d+", kind):
         return "v4l2"
     return "file"
@@ -311,6 +314,10 @@ def open_source(settings: SourceSettings) -> Source:
         return SimulatorSource(fps=settings.fps, seed=settings.seed)
     if adapter == "picamera":
         return PiCameraSource(fps=settings.fps)
+    if adapter == "replay":
+        from server.contact_replay import ContactReplaySource
+
+        return ContactReplaySource(fps=settings.fps, seed=settings.seed)
     if adapter == "v4l2":
         return CameraSource(settings.kind, fps=settings.fps)
     return VideoFileSource(settings.kind, realtime=settings.realtime, loop=settings.loop)

@@ -17,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "over WebSocket (/ws), REST (/api, OpenAPI at /docs) and Zenoh; the dashboard at /. "
         "Every option defaults to config/trampoline.toml.",
     )
-    p.add_argument("--source", metavar="SRC", help="sim | VIDEO_FILE | /dev/videoN | picamera")
+    p.add_argument("--source", metavar="SRC", help="sim | VIDEO_FILE | /dev/videoN | picamera | replay (contacts without rendering)")
     p.add_argument("--host", help="address to bind (default 127.0.0.1; elsewhere a token guards changes)")
     p.add_argument("--port", type=int, help="TCP port (default 8000)")
     p.add_argument("--device-id", metavar="ID", help="this trampoline's name on WebSocket and Zenoh")
@@ -43,7 +43,7 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
             out.setdefault(section, {})[key] = value
 
     source = args.source
-    if source is not None and source not in ("sim", "picamera") and not source.startswith("/dev/") and not source.isdigit():
+    if source is not None and source not in ("sim", "picamera", "replay") and not source.startswith("/dev/") and not source.isdigit():
         source = str(Path(source).resolve())  # a video file, relative to where the command runs
     put("source", "kind", source)
     put("server", "host", args.host)
