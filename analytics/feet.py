@@ -33,6 +33,7 @@ class TrackedContact:
     x_mm: float
     y_mm: float
     z_mm: float
+    confidence: float = 1.0
 
 
 def assign(cost: Sequence[Sequence[float]], gate: Sequence[float]) -> list[tuple[int, int]]:
@@ -143,7 +144,7 @@ class FootTracker:
                 feet.append(FootState(tr.id, tr.side, tr.sx, tr.sy, tr.z, True))
             elif frame - tr.last_frame <= s.hold_frames:
                 feet.append(FootState(tr.id, tr.side, tr.sx, tr.sy, 0.0, False))
-        tracked = tuple(TrackedContact(tr.id, tr.side, c.x_mm, c.y_mm, c.z_mm) for tr, c in seen)
+        tracked = tuple(TrackedContact(tr.id, tr.side, c.x_mm, c.y_mm, c.z_mm, c.confidence) for tr, c in seen)
         return tuple(feet), tracked
 
     def _assign_sides(self, seen: list[_Track]) -> None:

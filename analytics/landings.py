@@ -38,6 +38,7 @@ class _Sample:
     y: float
     foot_z: dict[int, float]
     foot_side: dict[int, str | None]
+    complete: bool = True  # False: a foot that was pressing deep is missing from this frame
 
 
 @dataclass(slots=True)
@@ -101,6 +102,8 @@ class LandingDetector:
         self._count = 0
         # foot id -> (depth, consecutive loaded frames, last loaded frame)
         self._runs: dict[int, tuple[float, int, int]] = {}
+        # foot id -> its last accepted (frame, depth) samples and how many in a row were refused
+        self._course: dict[int, tuple[list[tuple[int, float]], int]] = {}
 
     @property
     def count(self) -> int:
@@ -110,19 +113,21 @@ class LandingDetector:
     def update(self, frame: int, t_s: float, contacts: Sequence[TrackedContact]) -> tuple[Landing, ...]:
         s = self._s
         loaded = [c for c in contacts if c.z_mm >= s.flight_depth_mm]
-        complete = self._complete(frame, loaded)
+        plausible = self._plausible(frame, loaded)
+        complete = self._complete(frame, plausible) and len(plausible) == len(loaded)
+        loaded = plausible or loaded
         phase = self._phase
         if loaded:
             if phase is None:
                 phase = self._phase = _Phase(prev_t=self._last_t)
             phase.next_t = None
             phase.last_loaded_t = t_s
-            if complete or not phase.samples:
-                phase.samples.append(self._sample(frame, t_s, loaded))
-                for c in loaded:
-                    phase.foot_first_t.setdefault(c.foot_id, t_s)
-                if not phase.emitted and phase.samples[-1].depth > phase.samples[phase.peak].depth:
-                    phase.peak = len(phase.samples) - 1
+            phase.samples.append(self._sample(frame, t_s, loaded, complete, s.foot_disagree_mm))
+            for c in loaded:
+                phase.foot_first_t.setdefault(c.foot_id, t_s)
+            # a partial frame still proves the mat went at least this deep
+            if not phase.emitted and phase.samples[-1].depth > phase.samples[phase.peak].depth:
+                phase.peak = len(phase.samples) - 1
         elif phase is not None:
             if phase.next_t is None:
                 phase.next_t = t_s
@@ -134,6 +139,30 @@ class LandingDetector:
             return ()
         landing = self._confirm(phase, frame)
         return () if landing is None else (landing,)
+
+    def _plausible(self, frame: int, loaded: Sequence[TrackedContact]) -> list[TrackedContact]:
+        """The contacts whose depth follows their foot's course: within ``depth_jump_mm`` (per
+        frame elapsed) of the constant-speed prediction from its last two samples. The mat's
+        acceleration is bounded (a few g), so a larger jump is a failed measurement, not motion.
+        After two refusals in a row the foot's course is restarted from the new value."""
+        s = self._s
+        out = []
+        for c in loaded:
+            hist, refused = self._course.get(c.foot_id, ([], 0))
+            ok = True
+            if len(hist) == 2 and hist[1][0] >= frame - s.hold_frames:
+                (f0, z0), (f1, z1) = hist
+                gap = frame - f1
+                predicted = z1 + (z1 - z0) * gap / (f1 - f0)
+                ok = abs(c.z_mm - predicted) <= s.depth_jump_mm * gap or refused >= 2
+            if ok:
+                if hist and hist[-1][0] < frame - s.hold_frames:
+                    hist = []
+                self._course[c.foot_id] = ((hist + [(frame, c.z_mm)])[-2:], 0)
+                out.append(c)
+            else:
+                self._course[c.foot_id] = (hist, refused + 1)
+        return out
 
     def _complete(self, frame: int, loaded: Sequence[TrackedContact]) -> bool:
         """False when a foot that was pressing the mat deep in the frames before is missing now:
@@ -154,16 +183,26 @@ class LandingDetector:
         return not missing
 
     @staticmethod
-    def _sample(frame: int, t_s: float, loaded: Sequence[TrackedContact]) -> _Sample:
+    def _sample(
+        frame: int, t_s: float, loaded: Sequence[TrackedContact], complete: bool, disagree_mm: float
+    ) -> _Sample:
         w = sum(c.z_mm for c in loaded)
+        depths = [c.z_mm for c in loaded]
+        if max(depths) - min(depths) <= disagree_mm:
+            depth = max(depths)  # the mat under the feet: its deepest point
+        else:
+            # feet a hand apart on one membrane sink alike; when the estimates part ways, one of
+            # them failed: the estimator's own confidence says which (the deeper one on a tie)
+            depth = max(loaded, key=lambda c: (c.confidence, c.z_mm)).z_mm
         return _Sample(
             frame,
             t_s,
-            max(c.z_mm for c in loaded),
+            depth,
             sum(c.x_mm * c.z_mm for c in loaded) / w,
             sum(c.y_mm * c.z_mm for c in loaded) / w,
             {c.foot_id: c.z_mm for c in loaded},
             {c.foot_id: c.side for c in loaded},
+            complete,
         )
 
     def _close(self, phase: _Phase) -> None:
@@ -179,9 +218,15 @@ class LandingDetector:
         if since < 1:
             return None
         if since < s.max_delay_frames:
-            after = len(samples) - 1 - phase.peak
+            # the turn is judged on complete frames only: a missing deep foot is no turn
+            after = sum(1 for x in samples[phase.peak + 1 :] if x.complete)
             last = samples[-1]
-            if not (after >= s.confirm_frames and last.frame == frame and peak.depth - last.depth >= s.turn_mm):
+            if not (
+                after >= s.confirm_frames
+                and last.frame == frame
+                and last.complete
+                and peak.depth - last.depth >= s.turn_mm
+            ):
                 return None
         else:
             # N frames on (or the first frame after them, when the source dropped frames): the
@@ -231,9 +276,10 @@ class LandingDetector:
         feet = sorted(feet, key=lambda f: -foot_depth.get(f, 0.0))[:2]  # a person has two feet
         order = {"left": 0, "right": 1, None: 2}
         feet.sort(key=lambda f: (order[side.get(f)], f))
-        w = sum(x.depth for x in samples)
-        x_mm = sum(x.x * x.depth for x in samples) / w
-        y_mm = sum(x.y * x.depth for x in samples) / w
+        whole = [x for x in samples if x.complete] or samples
+        w = sum(x.depth for x in whole)
+        x_mm = sum(x.x * x.depth for x in whole) / w
+        y_mm = sum(x.y * x.depth for x in whole) / w
         contact = None if prev.touchdown_t is None else prev.takeoff_t - prev.touchdown_t
         height = jump_height_mm(flight)
         by_side = {side.get(f): foot_depth[f] for f in feet if side.get(f) is not None}

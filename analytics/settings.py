@@ -18,7 +18,7 @@ class AnalyticsSettings:
     """
 
     # --- feet -----------------------------------------------------------------------------
-    min_confidence: float = 0.1  # contacts the estimator itself doubts are ignored
+    min_confidence: float = 0.01  # contacts below this estimator confidence are ignored (failed fits)
     max_contacts: int = 4  # at most this many contacts a frame are tracked (largest first)
     gate_mm: float = 80.0  # a contact further than this from a foot seen last frame is another foot
     gate_growth_mm_s: float = 600.0  # the gate widens while a foot is unseen (it may move in the air)
@@ -34,6 +34,8 @@ class AnalyticsSettings:
     min_peak_depth_mm: float = 20.0  # a landing presses the mat at least this deep
     min_excursion_mm: float = 12.0  # ... and at least this much deeper than where the phase began
     min_contact_frames: int = 3  # loaded frames up to the emission (shorter blips are noise)
+    foot_disagree_mm: float = 15.0  # feet whose depths differ more than this: trust the more confident
+    depth_jump_mm: float = 15.0  # a foot's depth this far off its constant-speed course is an outlier
     turn_mm: float = 3.0  # depth must have come back up this much to confirm the peak early
     confirm_frames: int = 2  # ... over at least this many frames after the peak
     max_delay_frames: int = 4  # N: a landing is emitted at most this many frames after its peak
