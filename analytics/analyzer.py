@@ -67,5 +67,5 @@ class JumpAnalyzer:
                 raise ValueError(f"frame {frame}: contact with a non-finite coordinate {c!r}")
         self._last = (frame, float(t_s))
         feet, tracked = self._feet.update(frame, float(t_s), contacts)
-        landings = self._landings.update(frame, float(t_s), tracked)
+        landings = self._landings.update(frame, float(t_s), tracked, in_view=bool(contacts))
         return AnalyticsUpdate(feet=feet, landings=landings)

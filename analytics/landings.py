@@ -46,6 +46,7 @@ class _Phase:
     prev_t: float | None  # time of the unloaded frame before the first sample (None: stream start)
     samples: list[_Sample] = field(default_factory=list)
     next_t: float | None = None  # time of the first unloaded frame after the last sample
+    empty_s: float = 0.0  # time without any contact in view since the last loaded frame
     last_loaded_t: float = 0.0
     peak: int = 0
     final_checked: int = -1  # the peak whose last chance (N frames after it) has been taken
@@ -110,8 +111,14 @@ class LandingDetector:
         """Landings emitted so far."""
         return self._count
 
-    def update(self, frame: int, t_s: float, contacts: Sequence[TrackedContact]) -> tuple[Landing, ...]:
+    def update(
+        self, frame: int, t_s: float, contacts: Sequence[TrackedContact], in_view: bool | None = None
+    ) -> tuple[Landing, ...]:
+        """Feed one frame's tracked contacts. ``in_view``: whether the estimator saw anything at
+        all on the mat (also contacts too doubtful to track); by default, whether ``contacts``
+        is not empty."""
         s = self._s
+        in_view = bool(contacts) if in_view is None else in_view
         loaded = [c for c in contacts if c.z_mm >= s.flight_depth_mm]
         plausible = self._plausible(frame, loaded)
         complete = self._complete(frame, plausible) and len(plausible) == len(loaded)
@@ -121,6 +128,7 @@ class LandingDetector:
             if phase is None:
                 phase = self._phase = _Phase(prev_t=self._last_t)
             phase.next_t = None
+            phase.empty_s = 0.0
             phase.last_loaded_t = t_s
             phase.samples.append(self._sample(frame, t_s, loaded, complete, s.foot_disagree_mm))
             for c in loaded:
@@ -131,7 +139,11 @@ class LandingDetector:
         elif phase is not None:
             if phase.next_t is None:
                 phase.next_t = t_s
-            if t_s - phase.last_loaded_t > s.min_flight_s:
+            if not in_view and self._last_t is not None:
+                phase.empty_s += t_s - self._last_t
+            # a flight: long enough, and the mat seen empty (an estimator that reads a standing
+            # foot as shallow still shows the foot there)
+            if t_s - phase.last_loaded_t > s.min_flight_s and phase.empty_s >= s.min_empty_s - 1e-9:
                 self._close(phase)
                 phase = self._phase = None
         self._last_t = t_s

@@ -30,6 +30,7 @@ class AnalyticsSettings:
     # --- landings -------------------------------------------------------------------------
     flight_depth_mm: float = 8.0  # a contact shallower than this carries no weight (flight)
     min_flight_s: float = 0.08  # shorter gaps in the load are drop-outs, not flights
+    min_empty_s: float = 0.04  # ... and must hold this much time with no contact at all in view
     max_flight_s: float = 1.2  # longer "flights" are an empty mat (stepping on is no landing)
     min_peak_depth_mm: float = 20.0  # a landing presses the mat at least this deep
     min_excursion_mm: float = 12.0  # ... and at least this much deeper than where the phase began

@@ -209,3 +209,17 @@ def test_frames_dropped_after_a_peak_do_not_lose_the_landing():
             got += a.update(k, k / FPS, f).landings
     assert [L.frame for L in got] == [L.frame for _, L in clean]
     assert all(L.emitted_frame == L.frame + 7 for L in got)
+
+
+def test_a_foot_read_as_shallow_is_still_on_the_mat():
+    # an estimator that under-reads a standing foot's depth (here 2 mm) still shows the foot:
+    # the other foot stepping down after 0.3 s is a step, not a landing after a flight
+    frames = []
+    for step in range(6):
+        x = -90 if step % 2 else 90
+        frames += [(c(-x, 0, 2.0),)] * 27
+        frames += [(c(x, 0, z), c(-x, 0, 2.0)) for z in bounce(45.0, 30)]
+    assert run(frames) == []
+    # and once the mat is seen empty, the same step is a landing
+    frames = [(c(90, 0, 35.0),)] * 30 + [()] * 27 + [(c(90, 0, z),) for z in bounce(60.0, 20)] + [(c(90, 0, 35.0),)] * 20
+    assert len(run(frames)) == 1
