@@ -78,6 +78,23 @@ def load_serve_settings(args: argparse.Namespace) -> Any:
     return settings
 
 
+def check_data_dir(settings: Any) -> None:
+    """Open the data folder's database once before serving: an unusable folder (a file, read-only,
+    the database path taken by a folder) is one clear error, not a lifespan traceback that
+    uvicorn then reports as a failure to bind."""
+    import sqlite3
+
+    from server.runtime import DB_FILE_NAME
+    from server.storage import SessionStore, StoreError
+
+    data_dir = settings.data_dir
+    try:
+        data_dir.mkdir(parents=True, exist_ok=True)
+        SessionStore(data_dir / DB_FILE_NAME).close()
+    except (OSError, sqlite3.Error, StoreError) as exc:
+        raise InputError(f"{data_dir}: cannot use this data folder: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     import logging
 
@@ -86,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
     from server.app import create_app
 
     settings = load_serve_settings(args)
+    check_data_dir(settings)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     app = create_app(settings)
     host, port = settings.server.host, settings.server.port
