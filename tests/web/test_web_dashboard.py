@@ -67,8 +67,11 @@ def _half_last_digit(text: str) -> float:
 
 
 def _landing_rows_equal(csv_rows: list[dict[str, str]], json_rows: list[dict]) -> None:
+    """Row by row, as written. The CSV's t_s is the landing frame's time, as in `trampoline
+    analyze`'s landings.csv; the JSON keeps it as `frame_t_s` beside the sub-frame peak `t_s`."""
     assert len(csv_rows) == len(json_rows)
     for got, want in zip(csv_rows, json_rows, strict=True):
+        want = {**want, "t_s": want.get("frame_t_s", want["t_s"])}
         for column in ("frame", "t_s", "x_mm", "y_mm", "depth_mm", "feet"):
             text = got[column]
             assert abs(float(text) - float(want[column])) <= _half_last_digit(text), (column, got, want)
@@ -144,7 +147,7 @@ def test_game_scores_a_landing(estimating_server: Server, pages: Pages) -> None:
     assert entry.startswith("+") and "mm off" in entry, entry
     points = int(entry[1:].split(":")[0])
     assert 0 <= points <= 120 and score >= points
-    assert by_testid(page, "game-verdict").inner_text().split()[0] in ("Perfect!", "Great", "Good", "Miss")
+    assert by_testid(page, "game-verdict").inner_text().split()[0] in ("Perfect!", "Great", "Good", "Close", "Miss")
     screenshot(page, "game-tablet")
     screenshot(phone, "game-phone")
 

@@ -98,6 +98,7 @@ function verdictOf(points) {
   if (points >= 90) return "Perfect!";
   if (points >= 70) return "Great";
   if (points >= 40) return "Good";
+  if (points > 0) return "Close";
   return "Miss";
 }
 
@@ -198,7 +199,7 @@ function frame() {
     // pulse goes 1 -> 0 across each beat period: the ring touches the target on the beat.
     mat.target = { ...game.target, pulse: phase < 0 ? 1 : 1 - (phase - beat) };
     const left = Math.max(0, game.endsAt - t);
-    $("time-left").textContent = String(Math.ceil(left));
+    $("time-left").textContent = String(Math.min(ROUND_S, Math.ceil(left)));
     if (left <= 0) {
       game.playing = false;
       $("game-message").textContent = `Round over: ${game.score} points from ${game.scored} landings. Start again?`;

@@ -121,8 +121,11 @@ function applySession(m) {
     $("session-message").textContent = `Session ${state.session.id} of ${state.session.user || "?"} stopped.`;
     state.session = null;
     state.jumpCount = 0;
-  } else if (!m) {
+  } else if (!m && state.session) {
+    // A reconnect found no open session: the server closed it (a restart closes a crashed session).
+    say(`Session ${state.session.id} is no longer open on the server; see History.`);
     state.session = null;
+    state.jumpCount = 0;
   }
   renderSession();
   renderCount();

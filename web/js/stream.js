@@ -157,6 +157,9 @@ export class TrampolineStream {
       this._attempt = 0; // a server that says hello is a working server: next drop starts from a short delay
       this.retryInMs = null;
       this._setState("connected");
+    } else if (message.type === "error") {
+      // The server refused one of our messages: a bug in this client, so say it loudly.
+      console.error(`server refused a message: ${message.code}: ${message.message}`);
     } else if (message.type === "pong") {
       const sentAt = this._pingsSent.get(message.id);
       if (sentAt !== undefined) {
