@@ -217,6 +217,45 @@ def open_capture_set(root: Path | str) -> CaptureSet:
     return CaptureSet(root, tuple(ids), truth_frames, truth_xyz, read_scene(root / "scene.json"))
 
 
+class CaptureSetWriter:
+    """Writes a capture set frame by frame (``with CaptureSetWriter(root) as w: w.add(...)``).
+
+    ``scene`` (if given) is written as scene.json when the writer closes."""
+
+    def __init__(self, root: Path | str, *, scene: dict | None = None, compression: int = 3) -> None:
+        self.root = Path(root)
+        (self.root / "frames").mkdir(parents=True, exist_ok=True)
+        self._scene = scene
+        self._compression = compression
+        self._handle = (self.root / "truth.csv").open("w", newline="", encoding="utf-8")
+        self._out = csv.writer(self._handle, lineterminator="\n")
+        self._out.writerow(TRUTH_COLUMNS)
+        self.count = 0
+
+    def add(self, frame: int, image: np.ndarray, contacts: Sequence[tuple[float, float, float]]) -> None:
+        """Frame ``frame``: a (480, 640, 3) uint8 BGR image and its truth contacts [(x, y, z) mm, ...]."""
+        if image.shape != (FRAME_SIZE[1], FRAME_SIZE[0], 3):
+            raise ValueError(f"frame {frame}: image shape {image.shape}, expected (480, 640, 3)")
+        write_png(self.root / "frames" / f"{frame:06d}.png", image, compression=self._compression)
+        if not contacts:
+            self._out.writerow([frame, "", "", ""])
+        for x, y, z in contacts:
+            self._out.writerow([frame, f"{x:.3f}", f"{y:.3f}", f"{z:.3f}"])
+        self.count += 1
+
+    def close(self) -> None:
+        if not self._handle.closed:
+            self._handle.close()
+            if self._scene is not None:
+                write_json_atomic(self.root / "scene.json", self._scene)
+
+    def __enter__(self) -> CaptureSetWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def write_capture_set(
     root: Path | str,
     frames: Iterable[tuple[int, np.ndarray, Sequence[tuple[float, float, float]]]],
@@ -226,21 +265,7 @@ def write_capture_set(
 ) -> int:
     """Write a capture set: ``frames`` yields (frame number, (480, 640, 3) uint8 BGR image, truth
     contacts [(x, y, z) mm, ...]); ``scene`` is written as scene.json. Returns the frame count."""
-    root = Path(root)
-    (root / "frames").mkdir(parents=True, exist_ok=True)
-    count = 0
-    with (root / "truth.csv").open("w", newline="", encoding="utf-8") as handle:
-        out = csv.writer(handle, lineterminator="\n")
-        out.writerow(TRUTH_COLUMNS)
+    with CaptureSetWriter(root, scene=scene, compression=compression) as writer:
         for frame, image, contacts in frames:
-            if image.shape != (FRAME_SIZE[1], FRAME_SIZE[0], 3):
-                raise ValueError(f"frame {frame}: image shape {image.shape}, expected (480, 640, 3)")
-            write_png(root / "frames" / f"{frame:06d}.png", image, compression=compression)
-            if not contacts:
-                out.writerow([frame, "", "", ""])
-            for x, y, z in contacts:
-                out.writerow([frame, f"{x:.3f}", f"{y:.3f}", f"{z:.3f}"])
-            count += 1
-    if scene is not None:
-        write_json_atomic(root / "scene.json", scene)
-    return count
+            writer.add(frame, image, contacts)
+    return writer.count

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Regenerates the simulated camera's calibration files the server uses by default:
+#   config/sim/camera.json           trampoline calibrate-camera on simulated checkerboard views
+#   config/sim/correction.json       trampoline fit-correction --method default on a simulated
+#                                    robot-jig capture set (the 48 references of the paper's protocol)
+#   config/sim/correction-paper.json the same for --method paper
+# Only the real pipeline runs here (the same commands a user runs on a real trampoline); nothing is
+# copied from the simulator's own parameters. The corrections are fitted with the 100 mm jig; the
+# server resizes them to the simulated jumper's foot with Estimator.with_contact_size(foot_length_mm).
+# Usage: scripts/make_sim_calibration.sh [OUT_DIR]   (default config/sim; takes a few minutes)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=${1:-config/sim}
+py=${PYTHON:-.venv/bin/python}
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+mkdir -p "$out"
+t() { nice "$py" -m trampoline "$@"; }
+t simulate boards "$work/boards" --count 30 --seed 101
+t calibrate-camera "$work/boards" -o "$work/camera.json" | tee "$work/calibration.txt"
+positions=$("$py" -c "from trampoline.robot_protocol import positions_text; print(positions_text())")
+t simulate capture "$work/fit" --positions "$positions" --frames-per-position 20 --seed 102
+t fit-correction "$work/fit" --camera "$work/camera.json" --method default -o "$work/correction.json"
+t fit-correction "$work/fit" --camera "$work/camera.json" --method paper -o "$work/correction-paper.json"
+# A check on frames the fit never saw (other seed): the figures go into the log, not the files.
+t simulate capture "$work/check" --positions "$positions" --frames-per-position 3 --seed 103
+t estimate "$work/check" --camera "$work/camera.json" --correction "$work/correction.json" -o "$work/check.csv"
+t evaluate "$work/check" "$work/check.csv" | tail -3
+cp "$work/camera.json" "$work/correction.json" "$work/correction-paper.json" "$out/"
+echo "wrote $out/camera.json $out/correction.json $out/correction-paper.json"
