@@ -130,6 +130,7 @@ class Renderer:
         bh, bw = self.tx.shape
         self.small_size = (max(bw // 4, 2), max(bh // 4, 2))  # the soft-shadow grid in the box
         self.half_size = (max(bw // 2, 2), max(bh // 2, 2))
+        self.march_steps, self.half_iterations, self.full_iterations = 8, 2, 1
         self.txh = cv2.resize(self.tx, self.half_size, interpolation=cv2.INTER_LINEAR)
         self.tyh = cv2.resize(self.ty, self.half_size, interpolation=cv2.INTER_LINEAR)
         # Sensor noise: a bank of unit normals larger than the box, and noisy full backgrounds.
@@ -176,15 +177,44 @@ class Renderer:
         o = self.origin
         return o[0] + tx * (h - o[2]), o[1] + ty * (h - o[2])
 
-    def _newton(self, h: np.ndarray, tx: np.ndarray, ty: np.ndarray, field: np.ndarray, iterations: int) -> np.ndarray:
+    def _first_crossing(self, tx: np.ndarray, ty: np.ndarray, w: np.ndarray, deepest: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Bracket [lo, hi] of the first place the ray leaves the space under the fabric: march f(h)
+        from the deepest point of the mat up to the resting plane. Newton from the resting plane
+        could find a later crossing (a ray grazing the far wall of a deep dip)."""
+        scale = np.float32(1.0 / COARSE_MM)
+        off = np.float32(self.half / COARSE_MM - 0.5)
+        lo = np.full_like(tx, self.D - deepest)
+        hi = np.full_like(tx, self.D + 0.5)
+        found = np.zeros(tx.shape, bool)
+        prev = lo.copy()
+        for k in range(1, steps + 1):
+            h = np.float32(self.D - deepest + (deepest + 0.5) * k / steps)
+            x, y = self._xy(h, tx, ty)
+            wk = cv2.remap(w, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            new = ~found & (h - np.float32(self.D) + wk >= 0)
+            np.copyto(lo, prev, where=new)
+            np.copyto(hi, np.full_like(hi, h), where=new)
+            found |= new
+            prev = np.full_like(prev, h)
+        return lo, hi
+
+    def _newton(self, h: np.ndarray, tx: np.ndarray, ty: np.ndarray, field: np.ndarray, iterations: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Safeguarded Newton on f(h) = h - D + w(x(h), y(h)) inside the bracket [lo, hi]
+        (f(lo) <= 0 <= f(hi)); a step leaving the bracket is replaced by bisection, so grazing
+        rays next to steep walls converge too."""
         scale = np.float32(1.0 / COARSE_MM)
         off = np.float32(self.half / COARSE_MM - 0.5)
         for _ in range(iterations):
             x, y = self._xy(h, tx, ty)
             s = cv2.remap(field, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
             f = h - np.float32(self.D) + s[..., 0]
+            above = f > 0
+            np.copyto(hi, h, where=above)
+            np.copyto(lo, h, where=~above)
             df = np.float32(1.0) + tx * s[..., 1] + ty * s[..., 2]
-            h = h - f / np.maximum(df, np.float32(0.25))
+            step = h - f / np.maximum(df, np.float32(0.05))
+            bad = (step < lo) | (step > hi) | (df < np.float32(0.05))
+            h = np.where(bad, np.float32(0.5) * (lo + hi), step)
         return h
 
     def mat_points(self, loads: Sequence[Load]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -199,9 +229,26 @@ class Renderer:
         gy, gx = np.gradient(w, COARSE_MM)
         field = cv2.merge([w, gx.astype(np.float32), gy.astype(np.float32)])
         bh, bw = self.tx.shape
-        hh = self._newton(np.full_like(self.txh, self.D), self.txh, self.tyh, field, 3)
-        h = cv2.resize(hh, (bw, bh), interpolation=cv2.INTER_LINEAR)
-        h = self._newton(h, self.tx, self.ty, field, 1)
+        deepest = float(w.max()) + 0.5
+        lo, hi = self._first_crossing(self.txh, self.tyh, w, deepest, self.march_steps)
+        hh = self._newton(0.5 * (lo + hi), self.txh, self.tyh, field, self.half_iterations, lo, hi)
+        up = cv2.resize(hh, (bw, bh), interpolation=cv2.INTER_LINEAR)
+        # Full resolution: stay on the root found at half resolution (a few mm bracket) ...
+        h = self._newton(up, self.tx, self.ty, field, self.full_iterations, up - np.float32(4.0), up + np.float32(4.0))
+        # ... except along silhouettes (a steep wall hiding fabric behind it), where upsampling
+        # blends two surfaces and Newton has to travel: march those pixels again at full resolution.
+        band = (np.abs(h - up) > np.float32(0.7)).astype(np.uint8)
+        if band.any():
+            band = cv2.dilate(band, np.ones((3, 3), np.uint8))
+            idx = np.nonzero(band)
+            n = len(idx[0])
+            cols = 256  # remap wants images narrower than 32767 px: fold the list into rows
+            pad = (-n) % cols
+            tx1 = np.concatenate([self.tx[idx], np.zeros(pad, np.float32)]).reshape(-1, cols)
+            ty1 = np.concatenate([self.ty[idx], np.zeros(pad, np.float32)]).reshape(-1, cols)
+            lo1, hi1 = self._first_crossing(tx1, ty1, w, deepest, 3 * self.march_steps)
+            h[idx] = self._newton(0.5 * (lo1 + hi1), tx1, ty1, field, self.half_iterations + 1, lo1, hi1).ravel()[:n]
+            self.last_fold_pixels = n
         h = np.clip(h, np.float32(self.D - self.scene.trampoline.max_depth_mm), np.float32(self.D))
         x, y = self._xy(h, self.tx, self.ty)
         return x, y, np.float32(self.D) - h
