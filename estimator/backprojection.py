@@ -2,9 +2,17 @@
 
 A flat contact (a jig, a sole) of real size ``L`` lying at height ``h`` above the camera, parallel
 to the mat, is seen along rays that meet the plane ``z = 1`` of the mat frame in a figure of size
-``L / h`` (exact perspective). So ``h = L / size``, the depth is ``Z = D - h`` and the centre of
+``L / h`` (exact perspective). So ``h = L / size``, the depth is ``Z = D - h`` and the centroid of
 the figure times ``h`` is ``(X, Y)``, up to the camera's offset from the mat's axis. The camera's
 mounting rotation (tilt and yaw) is undone first: mat-frame rays are ``R @ camera_rays``.
+
+The figure is measured as a polygon (the outline points in order): its area centroid, and its
+length along its principal axis. For an elongated figure (a sole) the length is the extent of
+the points along that axis, the heel-to-toe length the user gives whatever the sole's shape (a
+fitted ellipse's major axis differs from it by a shape factor). For a round figure (the jig)
+the extent is decided by the few points at the ends, so the least-squares ellipse's major axis
+(which uses every point) is the better estimate of the diameter; between the two (aspect ratio
+from 0.6 to 0.9) the length blends from one to the other.
 """
 
 from __future__ import annotations
@@ -80,6 +88,83 @@ def _few_ellipses(pts: np.ndarray, starts: np.ndarray) -> EllipseFits:
     return EllipseFits(centre, major, minor, angle, np.full(n, np.nan), ok)
 
 
+@dataclass(frozen=True, slots=True)
+class OutlineShapes:
+    """Polygon measures, one row per outline: ``centre (F, 2)`` area centroid, ``length (F,)``
+    extent along the principal axis, ``axis_rad (F,)`` that axis' direction, ``ok (F,)``."""
+
+    centre: np.ndarray
+    length: np.ndarray
+    axis_rad: np.ndarray
+    ok: np.ndarray
+
+
+def outline_shapes(points: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+    """Centroid, principal axis and length of each closed polygon
+    ``points[starts[i]:starts[i+1]]`` (points in order along the outline)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    starts = np.asarray(starts, dtype=np.int64).ravel()
+    n_sets = starts.size
+    counts = np.diff(np.append(starts, pts.shape[0]))
+    seg = np.repeat(np.arange(n_sets), counts)
+    mean = np.add.reduceat(pts, starts, axis=0) / counts[:, None]
+    q = pts - mean[seg]
+    nxt = np.arange(pts.shape[0]) + 1
+    ends = starts + counts - 1
+    nxt[ends] = starts  # close each polygon
+    x, y = q[:, 0], q[:, 1]
+    xn, yn = x[nxt], y[nxt]
+    cross = x * yn - xn * y
+    area2 = np.add.reduceat(cross, starts)  # twice the signed area
+    sign = np.where(area2 < 0, -1.0, 1.0)
+    ok = (counts >= 3) & (np.abs(area2) > 1e-18)
+    safe = np.where(ok, area2, 1.0)
+    cx = np.add.reduceat((x + xn) * cross, starts) / (3.0 * safe)
+    cy = np.add.reduceat((y + yn) * cross, starts) / (3.0 * safe)
+    ixx = np.add.reduceat((x * x + x * xn + xn * xn) * cross, starts) / 12.0
+    iyy = np.add.reduceat((y * y + y * yn + yn * yn) * cross, starts) / 12.0
+    ixy = np.add.reduceat((x * yn + 2 * x * y + 2 * xn * yn + xn * y) * cross, starts) / 24.0
+    half_area = 0.5 * safe
+    cxx = (ixx - half_area * cx * cx) * sign
+    cyy = (iyy - half_area * cy * cy) * sign
+    cxy = (ixy - half_area * cx * cy) * sign
+    axis = 0.5 * np.arctan2(2.0 * cxy, cxx - cyy)
+    proj = x * np.cos(axis)[seg] + y * np.sin(axis)[seg]
+    length = np.maximum.reduceat(proj, starts) - np.minimum.reduceat(proj, starts)
+    centre = mean + np.stack([cx, cy], axis=1)
+    ok &= np.isfinite(length) & (length > 0) & np.isfinite(centre).all(axis=1)
+    return OutlineShapes(centre, length, axis, ok)
+
+
+ROUND_ASPECT = (0.6, 0.9)  # minor/major: below, the extent; above, the ellipse's major axis
+
+
+def plane_shapes(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> OutlineShapes:
+    """The outlines ``rays[starts[i]:starts[i+1]]`` met with the z = 1 mat plane, measured
+    (centroid, principal axis, and the length as described in the module docstring)."""
+    shapes = _plane_polygons(rays, starts, rotation)
+    fits = plane_ellipses(rays, starts, rotation)
+    aspect = np.where(fits.major > 0, fits.minor / np.where(fits.major > 0, fits.major, 1.0), 0.0)
+    w = np.clip((aspect - ROUND_ASPECT[0]) / (ROUND_ASPECT[1] - ROUND_ASPECT[0]), 0.0, 1.0)
+    w = np.where(fits.ok, w, 0.0)
+    length = w * np.where(fits.ok, fits.major, 0.0) + (1.0 - w) * shapes.length
+    return OutlineShapes(shapes.centre, length, shapes.axis_rad, shapes.ok)
+
+
+def _plane_polygons(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> OutlineShapes:
+    pts, ok = plane_points(rays, rotation)
+    if not ok.all():
+        seg = np.repeat(np.arange(starts.size), np.diff(np.append(starts, rays.shape[0])))
+        counts = np.bincount(seg[ok], minlength=starts.size)
+        if np.any(counts < 3):
+            shapes = outline_shapes(pts, starts)
+            return OutlineShapes(shapes.centre, shapes.length, shapes.axis_rad,
+                                 shapes.ok & (counts >= 3))
+        pts = pts[ok]
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    return outline_shapes(pts, starts)
+
+
 def plane_ellipses(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> EllipseFits:
     """One ellipse in the z = 1 mat plane per outline ``rays[starts[i]:starts[i+1]]``."""
     pts, ok = plane_points(rays, rotation)
@@ -99,6 +184,17 @@ def plane_ellipses(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -
     return fit_ellipses(pts, starts)
 
 
+def contacts_from_shapes(shapes: OutlineShapes, pose: MatPose) -> np.ndarray:
+    """``(F, 3)`` contact positions X, Y, Z (mm) from plane outline shapes under ``pose``."""
+    h = pose.contact_size_mm / np.where(shapes.length > 1e-12, shapes.length, np.nan)
+    out = np.empty((shapes.length.size, 3))
+    out[:, 0] = shapes.centre[:, 0] * h + pose.offset_mm[0]
+    out[:, 1] = shapes.centre[:, 1] * h + pose.offset_mm[1]
+    out[:, 2] = pose.mat_distance_mm - h
+    out[~shapes.ok] = np.nan
+    return out
+
+
 def contacts_from_ellipses(fits: EllipseFits, pose: MatPose) -> np.ndarray:
     """``(F, 3)`` contact positions X, Y, Z (mm) from plane ellipses under ``pose``."""
     h = pose.contact_size_mm / np.where(fits.major > 1e-9, fits.major, np.nan)
@@ -110,7 +206,8 @@ def contacts_from_ellipses(fits: EllipseFits, pose: MatPose) -> np.ndarray:
     return out
 
 
-def locate_contacts(rays: np.ndarray, starts: np.ndarray, pose: MatPose) -> tuple[np.ndarray, EllipseFits]:
-    """``(F, 3)`` X, Y, Z of the outlines ``rays (M, 3)`` split at ``starts (F,)`` and the fits."""
-    fits = plane_ellipses(rays, np.asarray(starts, dtype=np.int64), rotation_matrix(pose.rotvec))
-    return contacts_from_ellipses(fits, pose), fits
+def locate_contacts(rays: np.ndarray, starts: np.ndarray, pose: MatPose) -> tuple[np.ndarray, OutlineShapes]:
+    """``(F, 3)`` X, Y, Z of the outlines ``rays (M, 3)`` (points in order along each outline)
+    split at ``starts (F,)``, and the plane shapes they came from."""
+    shapes = plane_shapes(rays, np.asarray(starts, dtype=np.int64), rotation_matrix(pose.rotvec))
+    return contacts_from_shapes(shapes, pose), shapes

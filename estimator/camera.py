@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from functools import lru_cache
 from dataclasses import dataclass
 from typing import Any
 
@@ -91,10 +92,11 @@ class CameraModel:
         return theta * (1.0 + t2 * (self.k1 + t2 * (self.k2 + t2 * (self.k3 + t2 * self.k4))))
 
     def undistort_angle(self, theta_d: np.ndarray, iterations: int = 12) -> np.ndarray:
-        """Invert :meth:`distort_angle` by Newton's method (radians, any shape); stops once
-        the steps are below 1e-12 rad."""
+        """Invert :meth:`distort_angle` (radians, any shape): a table lookup, then Newton's
+        method until the steps are below 1e-12 rad (usually one or two)."""
         theta_d = np.asarray(theta_d, dtype=np.float64)
-        theta = theta_d.copy()
+        table_d, table_t = _angle_table(self.k1, self.k2, self.k3, self.k4, self.max_angle_deg)
+        theta = np.interp(theta_d, table_d, table_t)
         k1, k2, k3, k4 = self.k1, self.k2, self.k3, self.k4
         limit = math.radians(self.max_angle_deg) * 1.2
         for _ in range(iterations):
@@ -175,3 +177,16 @@ class CameraModel:
         values = {k: _number(data, k) for k in ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")}
         max_angle = _number(data, "max_angle_deg") if "max_angle_deg" in data else 110.0
         return cls(image_size=(size[0], size[1]), max_angle_deg=max_angle, **values)
+
+
+@lru_cache(maxsize=16)
+def _angle_table(k1: float, k2: float, k3: float, k4: float,
+                 max_angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(theta_d, theta)`` samples of the distortion over the valid range, up to where it
+    stops increasing: the starting guess of the inversion."""
+    theta = np.linspace(0.0, math.radians(max_angle_deg) * 1.2, 2048)
+    t2 = theta * theta
+    theta_d = theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+    rising = np.flatnonzero(np.diff(theta_d) <= 0)
+    end = rising[0] + 1 if rising.size else theta.size
+    return theta_d[:end], theta[:end]

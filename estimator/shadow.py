@@ -98,20 +98,6 @@ _OFFSETS = np.arange(-3.0, 4.0)  # samples along each ray, pixels from the conto
 _MAX_OUTLINE_POINTS = 96  # enough for a sub-pixel ellipse; more only costs time
 
 
-def _interp_matrix(n_out: int, start: float, step: float, n_in: int) -> np.ndarray:
-    """``(n_out, n_in)`` linear interpolation weights sampling a grid of ``n_in`` samples
-    (spacing 1) at positions ``start + k * step``, clamped at the ends."""
-    pos = np.clip(start + step * np.arange(n_out), 0.0, n_in - 1.0)
-    i0 = np.minimum(pos.astype(np.intp), max(n_in - 2, 0))
-    f = pos - i0
-    m = np.zeros((n_out, n_in))
-    rows = np.arange(n_out)
-    m[rows, i0] = 1.0 - f
-    if n_in > 1:
-        m[rows, i0 + 1] += f
-    return m
-
-
 class ShadowFinder:
     """Finds contact shadows in frames, reusing its buffers (one instance per stream).
 
@@ -139,8 +125,8 @@ class ShadowFinder:
         self._cand_small = np.zeros_like(self._small)
         k = max(3, int(round(p.envelope_kernel_px / d)) | 1)
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-        self._ring_k1 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-        self._ring_k2 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (19, 19))
+        self._ring_inner = cv2.getStructuringElement(cv2.MORPH_RECT, (9, 9))
+        self._ring_outer = cv2.getStructuringElement(cv2.MORPH_RECT, (19, 19))
 
     def find(self, frame_bgr: np.ndarray) -> list[Shadow]:
         """Contact shadows of ``frame_bgr (H, W, 3)`` uint8, largest first (maybe none)."""
@@ -166,15 +152,17 @@ class ShadowFinder:
         if not blobs:
             return []
         blobs.sort(key=lambda i: -stats[i, cv2.CC_STAT_AREA])
+        env_small = self._env_small.astype(np.float32)
         shadows = []
         for i in blobs[: p.max_contacts]:
-            shadow = self._blob(frame_bgr, stats[i], centroids[i])
+            shadow = self._blob(frame_bgr, stats[i], centroids[i], env_small)
             if shadow is not None:
                 shadows.append(shadow)
         shadows.sort(key=lambda s: -s.area_px)
         return shadows
 
-    def _blob(self, frame_bgr: np.ndarray, stat: np.ndarray, centroid: np.ndarray) -> Shadow | None:
+    def _blob(self, frame_bgr: np.ndarray, stat: np.ndarray, centroid: np.ndarray,
+              env_small: np.ndarray) -> Shadow | None:
         """The full-resolution look at one blob found on the subsampled grid."""
         p = self.params
         d = p.downscale
@@ -186,73 +174,73 @@ class ShadowFinder:
         xa, ya = max(bx - margin, 0), max(by - margin, 0)
         xb, yb = min(bx + bw + margin, w), min(by + bh + margin, h)
         red = frame_bgr[y0 + ya : y0 + yb, x0 + xa : x0 + xb, 2].astype(np.float32)
-        sh, sw = self._env_small.shape
-        wy = _interp_matrix(yb - ya, ya / d, 1.0 / d, sh)
-        wx = _interp_matrix(xb - xa, xa / d, 1.0 / d, sw)
-        env = (wy @ self._env_small.astype(np.float64) @ wx.T).astype(np.float32)
-        if env.min() < p.min_lit_level * 0.5:
-            np.maximum(env, p.min_lit_level * 0.5, out=env)
-        ratio = red / env
+        # The lit level at full resolution: bilinear from the subsampled grid, whose sample
+        # (i, j) sits at full-resolution pixel (d * i, d * j).
+        to_small = np.array([[1.0 / d, 0.0, xa / d], [0.0, 1.0 / d, ya / d]])
+        env = cv2.warpAffine(env_small, to_small, (xb - xa, yb - ya),
+                             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                             borderMode=cv2.BORDER_REPLICATE)
+        cv2.max(env, p.min_lit_level * 0.5, dst=env)  # the unlit rim: no division by ~0
+        ratio = cv2.divide(red, env)
         mat = self.region.mask[ya:yb, xa:xb]
-        cand = ((ratio < p.contact_ratio) & (mat > 0)).astype(np.uint8)
+        cand = cv2.bitwise_and(cv2.compare(ratio, p.contact_ratio, cv2.CMP_LT), mat)
         contours, _ = cv2.findContours(cand, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return None
         # The contour of this blob: the one nearest the subsampled blob's centroid.
         cx_s, cy_s = centroid[0] * d - xa, centroid[1] * d - ya
-        best, best_d = None, np.inf
+        best, best_d, mom = None, np.inf, None
         for c in contours:
             if len(c) < 8:
                 continue
             m = cv2.moments(c)
             if m["m00"] <= 0:
                 continue
-            dist = np.hypot(m["m10"] / m["m00"] - cx_s, m["m01"] / m["m00"] - cy_s)
+            dist = (m["m10"] / m["m00"] - cx_s) ** 2 + (m["m01"] / m["m00"] - cy_s) ** 2
             if dist < best_d:
-                best, best_d, area, centre = c, dist, m["m00"], (m["m10"] / m["m00"], m["m01"] / m["m00"])
-        if best is None or area < p.min_area_px:
+                best, best_d, mom = c, dist, m
+        if best is None or mom["m00"] < p.min_area_px:
             return None
-        levels = self._levels(best, ratio, cand, mat)
+        area = mom["m00"]
+        centre = np.array([mom["m10"] / area, mom["m01"] / area])
+        levels = self._levels(ratio, cand, mat)
         if levels is None:
             return None
         core, lit = levels
         if core > p.max_core_ratio or lit - core < 0.2:
             return None
-        outline, valid_fraction = _iso_outline(best, np.asarray(centre), ratio, mat, 0.5 * (core + lit))
+        outline, valid_fraction = _iso_outline(best, centre, ratio, mat, 0.5 * (core + lit))
         if outline.shape[0] < 8:
             return None
         (ecx, ecy), (ea, eb), edeg = cv2.fitEllipse(outline.astype(np.float32))
         ang = np.radians(edeg)
         if eb > ea:
             ea, eb, ang = eb, ea, ang + np.pi / 2
-        # Fit residual: distance of the points from the fitted ellipse, roughly.
+        # Fit residual: radial misfit of the points from the fitted ellipse, roughly.
         ca, sa = np.cos(ang), np.sin(ang)
         dx, dy = outline[:, 0] - ecx, outline[:, 1] - ecy
-        u = (dx * ca + dy * sa) / max(ea / 2, 1e-6)
-        v = (-dx * sa + dy * ca) / max(eb / 2, 1e-6)
-        rms = float(np.sqrt(np.mean((np.sqrt(u * u + v * v) - 1.0) ** 2)) * np.sqrt(ea * eb) / 2)
-        outline[:, 0] += x0 + xa
-        outline[:, 1] += y0 + ya
+        u = (dx * ca + dy * sa) * (2.0 / max(ea, 1e-6))
+        v = (dy * ca - dx * sa) * (2.0 / max(eb, 1e-6))
+        misfit = np.sqrt(u * u + v * v) - 1.0
+        rms = float(np.sqrt(misfit @ misfit / misfit.size) * np.sqrt(ea * eb) / 2)
+        outline += (x0 + xa, y0 + ya)
         contrast = min(1.0, (lit - core) / 0.5)
         confidence = contrast * valid_fraction * float(np.exp(-rms / 1.5))
         return Shadow(outline, float(area), core, lit, float(np.clip(confidence, 0.0, 1.0)),
                       (float(ecx + x0 + xa), float(ecy + y0 + ya), float(ea), float(eb), float(ang)))
 
-    def _levels(self, contour: np.ndarray, ratio: np.ndarray, cand: np.ndarray,
-                mat: np.ndarray) -> tuple[float, float] | None:
-        """(core, lit) ratio levels of one blob: its darkest decile and the lit ring around it."""
-        blob = np.zeros(ratio.shape, np.uint8)
-        cv2.drawContours(blob, [contour], -1, 1, thickness=cv2.FILLED)
-        inside = blob > 0
-        ring = (cv2.dilate(blob, self._ring_k2) > 0) & ~(cv2.dilate(blob, self._ring_k1) > 0)
-        ring &= (mat > 0) & (cand == 0)
-        ratio_in = ratio[inside]
-        ratio_ring = ratio[ring]
-        if ratio_in.size == 0 or ratio_ring.size < 8:
+    def _levels(self, ratio: np.ndarray, cand: np.ndarray, mat: np.ndarray) -> tuple[float, float] | None:
+        """(core, lit) ratio levels around one blob: the darkest decile of the candidate pixels
+        and the median of a ring of mat 5 to 9 px out (beyond the penumbra, still close)."""
+        ratio_in = ratio[cand > 0]
+        inner = cv2.dilate(cand, self._ring_inner)
+        outer = cv2.dilate(cand, self._ring_outer)
+        ratio_lit = ratio[(outer > inner) & (mat > 0)]
+        if ratio_in.size == 0 or ratio_lit.size < 8:
             return None
         k = max(ratio_in.size // 10, 1)
         core = float(np.partition(ratio_in, k - 1)[:k].mean())
-        lit = float(np.median(ratio_ring))
+        lit = float(np.median(ratio_lit))
         return core, lit
 
 
@@ -274,13 +262,13 @@ def _iso_outline(contour: np.ndarray, centre: np.ndarray, ratio: np.ndarray, mat
     sx = pts[:, 0:1] + n[:, 0:1] * _OFFSETS
     sy = pts[:, 1:2] + n[:, 1:2] * _OFFSETS
     h, w = ratio.shape
-    inside_img = ((sx >= 0) & (sx <= w - 1) & (sy >= 0) & (sy <= h - 1)).all(axis=1)
+    in_crop = ((sx >= 0) & (sx <= w - 1) & (sy >= 0) & (sy <= h - 1)).all(axis=1)
     s = _bilinear(ratio, np.clip(sx, 0, w - 1.001), np.clip(sy, 0, h - 1.001))
     below = s < level
     cross = below[:, :-1] & ~below[:, 1:]
     first = np.argmax(cross, axis=1)  # the first crossing going outward
     rows = np.arange(s.shape[0])
-    ok = cross[rows, first] & below[:, 0] & inside_img
+    ok = cross[rows, first] & below[:, 0] & in_crop
     s0, s1 = s[rows, first], s[rows, first + 1]
     gap = s1 - s0
     frac = np.clip((level - s0) / np.where(gap > 1e-9, gap, 1e-9), 0.0, 1.0)
