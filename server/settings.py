@@ -59,7 +59,8 @@ class SourceSettings(_Section):
     # (a synthetic contact stream without rendering or estimator: benchmarks, demos on slow machines).
     kind: str = "sim"
     fps: float = Field(default=90.0, gt=0.0, le=1000.0)
-    # Video files: replay at the file's own frame rate (true) or as fast as the estimator goes (false).
+    # Video files and the simulator: at their own frame rate (true) or as fast as the estimator
+    # goes (false: no frame dropped, simulated time runs as fast as the machine allows).
     realtime: bool = True
     loop: bool = False  # video files: start again at the end instead of stopping
     seed: int = 0  # simulator

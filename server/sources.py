@@ -311,7 +311,7 @@ def open_source(settings: SourceSettings) -> Source:
     """The source the settings name (not opened yet)."""
     adapter = describe_kind(settings.kind)
     if adapter == "sim":
-        return SimulatorSource(fps=settings.fps, seed=settings.seed)
+        return SimulatorSource(fps=settings.fps, seed=settings.seed, realtime=settings.realtime)
     if adapter == "picamera":
         return PiCameraSource(fps=settings.fps)
     if adapter == "replay":
