@@ -122,7 +122,6 @@ class LandingDetector:
         loaded = [c for c in contacts if c.z_mm >= s.flight_depth_mm]
         plausible = self._plausible(frame, loaded)
         complete = self._complete(frame, plausible) and len(plausible) == len(loaded)
-        loaded = plausible or loaded
         phase = self._phase
         if loaded:
             if phase is None:
@@ -130,12 +129,13 @@ class LandingDetector:
             phase.next_t = None
             phase.empty_s = 0.0
             phase.last_loaded_t = t_s
-            phase.samples.append(self._sample(frame, t_s, loaded, complete, s.foot_disagree_mm))
-            for c in loaded:
-                phase.foot_first_t.setdefault(c.foot_id, t_s)
-            # a partial frame still proves the mat went at least this deep
-            if not phase.emitted and phase.samples[-1].depth > phase.samples[phase.peak].depth:
-                phase.peak = len(phase.samples) - 1
+            if plausible:  # a frame of refused depths still keeps the phase going
+                phase.samples.append(self._sample(frame, t_s, plausible, complete, s.foot_disagree_mm))
+                for c in plausible:
+                    phase.foot_first_t.setdefault(c.foot_id, t_s)
+                # a partial frame still proves the mat went at least this deep
+                if not phase.emitted and phase.samples[-1].depth > phase.samples[phase.peak].depth:
+                    phase.peak = len(phase.samples) - 1
         elif phase is not None:
             if phase.next_t is None:
                 phase.next_t = t_s
@@ -147,7 +147,7 @@ class LandingDetector:
                 self._close(phase)
                 phase = self._phase = None
         self._last_t = t_s
-        if phase is None or phase.emitted:
+        if phase is None or phase.emitted or not phase.samples:
             return ()
         landing = self._confirm(phase, frame)
         return () if landing is None else (landing,)
@@ -218,7 +218,7 @@ class LandingDetector:
         )
 
     def _close(self, phase: _Phase) -> None:
-        if len(phase.samples) < self._s.min_contact_frames:
+        if len(phase.samples) < max(1, self._s.min_contact_frames):
             return  # a blip: the flight goes on
         self._last_contact = _Contact(phase.touchdown_t(), phase.takeoff_t())
 
