@@ -53,7 +53,7 @@ class FisheyeCamera:
         """Invert `distort` by Newton's method (monotonic over the valid range)."""
         theta = np.array(theta_d, dtype=float, copy=True)
         k1, k2, k3, k4 = self.coefficients
-        for _ in range(12):
+        for _ in range(7):  # quadratic convergence from theta_d: ~1e-12 rad by the 5th step
             t2 = theta * theta
             f = theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d
             df = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
@@ -94,7 +94,12 @@ class FisheyeCamera:
     def rays_nominal(self, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixels (N, 2) -> (unit rays (N, 3) in the nominal frame, theta (N,))."""
         rays, theta = self.rays_camera(pixels)
-        return rays @ self.rotation, theta
+        r = self.rotation
+        # d_nominal = R^T d_camera, written out (a (N,3)@(3,3) matmul goes through BLAS threads).
+        out = np.empty_like(rays)
+        for j in range(3):
+            out[:, j] = rays[:, 0] * r[0, j] + rays[:, 1] * r[1, j] + rays[:, 2] * r[2, j]
+        return out, theta
 
     def max_theta_rad(self) -> float:
         return math.radians(self.lens.max_theta_deg)

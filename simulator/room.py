@@ -55,11 +55,13 @@ def room_radiance(d: np.ndarray, scene: SceneParams) -> np.ndarray:
         inside = ((az - a0 - jitter) % 360.0 < (a1 - a0)) & (el >= e0) & (el < e1)
         if name == "window" and light.variant != "other":
             # Mullions: the window is not a uniform bright patch.
-            mull = (np.abs(((az - a0) % 360.0) - (a1 - a0) / 2) < 0.8) | (np.abs(el - (e0 + e1) / 2) < 0.6)
+            mull = (np.abs(((az[inside] - a0) % 360.0) - (a1 - a0) / 2) < 0.8) | (np.abs(el[inside] - (e0 + e1) / 2) < 0.6)
             shade = np.where(mull, 0.35, 1.0)[:, None]
         else:
-            shade = (0.85 + 0.15 * np.clip((el - e0) / max(e1 - e0, 1e-6), 0, 1))[:, None]
-        out = np.where(inside[:, None], colour[None, :] * shade, out)
+            shade = (0.85 + 0.15 * np.clip((el[inside] - e0) / max(e1 - e0, 1e-6), 0, 1))[:, None]
+        # Cloth, wood and paint are not flat colours: a little texture along the wall.
+        tex = 1.0 + 0.06 * np.sin(az[inside] * 2.3 + el[inside] * 1.7)[:, None] * np.sin(az[inside] * 0.7 - el[inside] * 3.1)[:, None]
+        out[inside] = colour[None, :] * shade * tex
     # Ceiling lights seen through the gaps high up.
     out += (np.clip((el - 24.0) / 8.0, 0, 1) * 40.0)[:, None]
     # Floor: wooden planks; in the trampoline's shade below it.

@@ -87,7 +87,7 @@ class LightParams:
     body_shadow_sigma_mm: float = 190.0
     gradient_strength: float = 0.30  # smooth spatial variation of the light on the mat
     gradient_azimuth_deg: float = 25.0  # where the window / brightest light is
-    weave_contrast: float = 0.07
+    weave_contrast: float = 0.05
     weave_pitch_mm: float = 1.3
     room_brightness: float = 1.0
     warmth: float = 0.0  # 0 = daylight; 1 = tungsten (more red, less blue)
