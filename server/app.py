@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import logging
+import sqlite3
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -91,6 +93,18 @@ def create_app(
             {"error": _http_error_name(exc.status_code), "detail": exc.detail},
             status_code=exc.status_code,
             headers=getattr(exc, "headers", None),
+        )
+
+    @app.exception_handler(sqlite3.Error)
+    @app.exception_handler(OSError)
+    async def _storage(request: Request, exc: Exception) -> JSONResponse:
+        # A full disk or an unwritable data folder is the operator's to fix: say so, not "internal".
+        log.error("storage error on %s %s: %s", request.method, request.url.path, exc)
+        full = "full" in str(exc) or getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT)
+        return JSONResponse(
+            {"error": "storage_full" if full else "storage_unavailable",
+             "detail": f"the data folder cannot be written: {exc}"},
+            status_code=507 if full else 503,
         )
 
     @app.exception_handler(Exception)
