@@ -30,10 +30,11 @@ class Noise:
     p_lost_frame: float = 0.003  # the whole frame comes out empty
     p_blip: float = 0.002  # a false contact somewhere, per frame
     hover_mm: float = 15.0  # a foot this close above the mat casts a faint shadow (z ~ 0)
+    p_outlier: float = 0.0  # per foot per frame: a failed fit, depth off by 20-60 mm, low confidence
 
     @classmethod
     def none(cls) -> Noise:
-        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -250,13 +251,16 @@ class StreamBuilder:
                 body[k] = max(body[k], z)
                 if rng.random() < noise.p_lost_contact:
                     continue
+                zm, conf = z + float(rng.normal(0, noise.z_sd_mm)), 0.9
+                if noise.p_outlier and rng.random() < noise.p_outlier:
+                    zm, conf = z + float(rng.choice([-1, 1])) * float(rng.uniform(20, 60)), 0.05
                 contacts.append(
                     Contact(
                         x + float(rng.normal(0, noise.xy_sd_mm)),
                         y + float(rng.normal(0, noise.xy_sd_mm)),
-                        max(0.0, z + float(rng.normal(0, noise.z_sd_mm))),
+                        max(0.0, zm),
                         2000.0 + 20.0 * z,
-                        0.9,
+                        conf,
                         _ELLIPSE,
                     )
                 )

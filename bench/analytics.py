@@ -277,7 +277,8 @@ def video_session(folder: Path, camera_path: Path, correction_path: Path) -> Ses
         frames.append((k, k / fps, est.process(img).contacts))
         k += 1
     cap.release()
-    return Session(folder.name + " (video)", fps, frames, read_truth(folder / "landings.csv", fps))
+    ref = read_sim_session(folder, Noise.none(), 0)  # the same truth as the contact-level run
+    return Session(folder.name + " (video)", fps, frames, ref.truth, ref.score_until)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -292,9 +293,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     levels = {
         "clean": Noise.none(),
         "nominal": Noise(),
-        "harsh": Noise(z_sd_mm=3.0, xy_sd_mm=6.0, p_lost_contact=0.05, p_lost_frame=0.02, p_blip=0.01),
+        "harsh": Noise(z_sd_mm=3.0, xy_sd_mm=6.0, p_lost_contact=0.05, p_lost_frame=0.02, p_blip=0.01, p_outlier=0.02),
     }
-    for name, noise in levels.items():
+    for name, noise in levels.items() if args.seeds > 0 else ():
         sessions = []
         for seed in range(args.seeds):
             st = synthetic_session(1000 + seed, noise)
