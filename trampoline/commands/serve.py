@@ -110,7 +110,10 @@ def run(args: argparse.Namespace) -> int:
     shown = f"[{host}]" if ":" in host else host
     print(f"trampoline serve: source {settings.source.kind}, device {settings.device.id}, data {settings.data_dir}")
     print(f"Dashboard: http://{shown}:{port}   API: http://{shown}:{port}/docs   Stream: ws://{shown}:{port}/ws")
-    config = uvicorn.Config(app, host=host, port=port, log_level=args.log_level, ws="auto", lifespan="on")
+    # uvicorn buffers up to 32 incoming WebSocket messages of up to 16 MiB each per client before
+    # the hub sees one: cap a message at 16x the protocol's limit (bigger ones close with 1009).
+    config = uvicorn.Config(app, host=host, port=port, log_level=args.log_level, ws="auto", lifespan="on",
+                            ws_max_size=16 * settings.server.max_message_bytes)
     server = uvicorn.Server(config)
     try:
         server.run()
