@@ -6,6 +6,7 @@ one killed with SIGKILL shows offline, and online again when restarted.
 """
 
 import asyncio
+import os
 import sys
 import time
 from pathlib import Path
@@ -13,7 +14,11 @@ from pathlib import Path
 import httpx
 import pytest
 
+from server.settings import load_settings
+
 REPO = Path(__file__).resolve().parents[2]
+# Shared with the web tests: a trampoline.toml whose [estimator] files to use instead of the defaults.
+CALIBRATION_CONFIG_ENV = "TRAMPOLINE_WEB_TEST_CONFIG"
 DEVICES = ("gym-a", "gym-b", "gym-c")
 
 pytestmark = pytest.mark.slow
@@ -31,11 +36,13 @@ def rest_jumps(summary) -> int:
 def test_three_trampolines_in_one_class_view(tmp_path, free_port, processes, until):
     router = f"tcp/127.0.0.1:{free_port()}"
     config = tmp_path / "trampoline.toml"
-    # Relative paths in a config file are taken from its folder: point at the repository's files.
+    # The calibration the defaults name (or the web tests' config, when one is given), as
+    # absolute paths: relative ones in a config file are taken from its own folder.
+    defaults = load_settings(os.environ.get(CALIBRATION_CONFIG_ENV) or None)
     config.write_text(
         "[source]\nfps = 45.0\n"
-        f'[estimator]\ncamera_file = "{REPO}/config/sim/camera.json"\n'
-        f'correction_file = "{REPO}/config/sim/correction.json"\n'
+        f'[estimator]\ncamera_file = "{defaults.resolve_path(defaults.estimator.camera_file)}"\n'
+        f'correction_file = "{defaults.resolve_path(defaults.estimator.correction_file)}"\n'
         "[zenoh]\nmulticast_scouting = false\n"
     )
     ports = {d: free_port() for d in DEVICES}
@@ -83,7 +90,12 @@ def test_three_trampolines_in_one_class_view(tmp_path, free_port, processes, unt
                 assert tile["status"]["device_id"] == device
 
             # Jump counts: the class view against each trampoline's own REST summary, bracketed in time.
-            statuses = {d: await get(api(d, "/status")) for d in DEVICES}
+            def settled(s):  # running with its estimator, or stopped by a stated problem
+                running = s["source"]["state"] == "running" and s["estimator"]["ready"]
+                return running or bool(s["source"].get("error") or s["estimator"].get("error"))
+
+            statuses = {d: await until(lambda d=d: get(api(d, "/status")), settled, 90, f"{d} settled")
+                        for d in DEVICES}
             jumping = all(s["source"]["state"] == "running" and s["estimator"]["ready"] for s in statuses.values())
             if jumping:
                 for device in DEVICES:
