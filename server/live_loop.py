@@ -17,7 +17,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from server.messages import contacts_message, landing_message, session_message
@@ -178,9 +178,11 @@ class SourceRunner:
 
 @dataclass(frozen=True, slots=True)
 class SessionRequest:
-    """What the processing thread should do from the next frame on (set from the event loop)."""
+    """What the processing thread should do from the next frame on (set from the event loop).
+    ``applied`` is set once the processing thread works under it."""
 
     record: SessionRecord | None
+    applied: threading.Event = field(default_factory=threading.Event, compare=False)
 
 
 class FrameProcessor:
@@ -232,11 +234,18 @@ class FrameProcessor:
         self._index = 0
         self._last_figures_t: float = float("-inf")
         self.session_time_s: float | None = None  # the open session's clock at the last frame
+        self._last_t_s = 0.0  # the source's time of the last frame
         self._recent_t: deque[tuple[int, float]] = deque(maxlen=64)  # (frame, t_s) for landings
 
-    def set_session(self, record: SessionRecord | None) -> None:
-        """Start (record) or end (None) the live session from the next frame on."""
-        self._request = SessionRequest(record)
+    def set_session(self, record: SessionRecord | None) -> SessionRequest:
+        """Start (record) or end (None) the live session from the next frame on.
+
+        Wait on the returned request's ``applied`` to know that no frame of the previous session
+        is still being processed.
+        """
+        request = SessionRequest(record)
+        self._request = request
+        return request
 
     def session_clock(self, session_id: int) -> float | None:
         """The session's time at the last processed frame, if it is the one being processed."""
@@ -270,8 +279,10 @@ class FrameProcessor:
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            frame = self.slot.take(timeout=0.2)
+            frame = self.slot.take(timeout=0.1)
             if frame is None:
+                if self._request is not self._active:
+                    self._begin(self._request, self._last_t_s)  # no frames now: apply at once
                 continue
             try:
                 self._process(frame)
@@ -282,6 +293,7 @@ class FrameProcessor:
 
     def _begin(self, request: SessionRequest, t_s: float) -> None:
         self._active = request
+        request.applied.set()
         record = request.record
         self._t0_s = t_s
         self._index = record.landing_count if record is not None else 0
@@ -308,6 +320,7 @@ class FrameProcessor:
             self._begin(request, frame.t_s)
         assert self._t0_s is not None
         t_s = frame.t_s - self._t0_s
+        self._last_t_s = frame.t_s
         self._recent_t.append((frame.index, t_s))
         record = self._active.record if self._active else None
         self.session_time_s = t_s if record is not None else None

@@ -158,6 +158,12 @@ class Runtime:
         with contextlib.suppress(RuntimeError):  # the loop is closing
             loop.call_soon_threadsafe(self._publish_frame, messages, capture_ns, handoff_ns)
 
+    def _publish_from_any_thread(self, message: dict[str, Any]) -> None:
+        # REST handlers run in a thread pool; the bus belongs to the event loop. Going through
+        # call_soon_threadsafe also keeps the order with the frames' messages.
+        assert self._loop is not None
+        self._loop.call_soon_threadsafe(self.bus.publish, message)
+
     def _publish_frame(self, messages: list[dict[str, Any]], capture_ns: int, handoff_ns: int) -> None:
         for message in messages:
             self.bus.publish(message)
@@ -250,7 +256,7 @@ class Runtime:
         except StoreError as exc:
             raise SessionConflict(str(exc)) from None
         self.live.processor.set_session(record)
-        self.bus.publish(session_message(record.to_dict(), None))
+        self._publish_from_any_thread(session_message(record.to_dict(), None))
         return record
 
     def stop_session(self, session_id: int) -> SessionRecord | None:
@@ -261,8 +267,9 @@ class Runtime:
         if before.state != "open":
             return before
         duration = self.live.processor.session_clock(session_id)
-        self.live.processor.set_session(None)
+        # Landings of the frame being processed belong to the session: let it finish first.
+        self.live.processor.set_session(None).applied.wait(2.0)
         record = self.store.stop_session(session_id, reason="stopped", duration_s=duration)
         assert record is not None
-        self.bus.publish(self.session_view(record)["message"])
+        self._publish_from_any_thread(self.session_view(record)["message"])
         return record
