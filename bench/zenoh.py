@@ -19,6 +19,22 @@ WebSocket client per device) and measures, over the same run:
 
 from __future__ import annotations
 
+import sys
+
+if __name__ == "zenoh":
+    # Imported as `zenoh` by a script that put bench/ on sys.path: hand over the real package,
+    # so that this file's name (bench/zenoh.py) never shadows Eclipse Zenoh.
+    import importlib
+    from pathlib import Path as _Path
+
+    _saved_path = list(sys.path)
+    sys.path[:] = [p for p in sys.path if _Path(p or ".").resolve() != _Path(__file__).resolve().parent]
+    del sys.modules["zenoh"]
+    try:
+        sys.modules["zenoh"] = importlib.import_module("zenoh")
+    finally:
+        sys.path[:] = _saved_path
+
 import argparse
 import asyncio
 import json
@@ -26,16 +42,12 @@ import os
 import socket
 import statistics
 import subprocess
-import sys
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-# This file is called zenoh.py: keep its folder off the path, or `import zenoh` would import it.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-sys.path.insert(0, str(REPO))
 
 
 def free_port() -> int:
@@ -444,4 +456,7 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    # This file is called zenoh.py: keep its folder off the path, or `import zenoh` would import it.
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+    sys.path.insert(0, str(REPO))
     raise SystemExit(main())
