@@ -11,10 +11,12 @@ WebSocket client per device) and measures, over the same run:
 - throughput: messages delivered per second against the N x 90 sent, and lost messages;
 - the fleet process's CPU (user + system, % of one core) while it publishes.
 
+- a real `trampoline serve` (simulator rendering, estimator, analytics): the same frames'
+  contacts over Zenoh and over its WebSocket at once, from capture to arrival;
 - the class view's presence: process start to online, SIGKILL to offline; and how long a
   client-mode trampoline takes to be back once the gym's router is started again after a kill.
 
-    .venv/bin/python bench/zenoh.py [--seconds 5] [--devices 1 10 30] [--hz 90] [--presence-trials 5]
+    .venv/bin/python bench/zenoh.py [--seconds 5] [--devices 1 10 30] [--hz 90] [--presence-trials 5] [--serve-config FILE]
 """
 
 from __future__ import annotations
@@ -403,12 +405,104 @@ def measure_router_restart(tmp: Path) -> float:
     return asyncio.run(main())
 
 
+def measure_serve(seconds: float, config_file: str | None, tmp: Path) -> dict:
+    """A real `trampoline serve` (simulator, estimator, analytics): the same frames' contacts
+    received over Zenoh and over its WebSocket at once, latency from the frame's capture."""
+    import httpx
+    import websockets
+    import zenoh
+
+    from server.settings import load_settings
+    from server.zenoh_config import build_config
+
+    defaults = load_settings(config_file)
+    config = tmp / "serve.toml"
+    config.write_text(
+        f'[estimator]\ncamera_file = "{defaults.resolve_path(defaults.estimator.camera_file)}"\n'
+        f'correction_file = "{defaults.resolve_path(defaults.estimator.correction_file)}"\n'
+        "[zenoh]\nmulticast_scouting = false\n"
+    )
+    endpoint, port = f"tcp/127.0.0.1:{free_port()}", free_port()
+    zenoh_arrivals: dict[int, int] = {}
+
+    def on_sample(sample) -> None:
+        now = time.monotonic_ns()
+        message = json.loads(sample.payload.to_bytes())
+        zenoh_arrivals[message["frame"]] = now - message["capture_ns"]
+
+    async def main(proc: subprocess.Popen) -> dict:
+        async with httpx.AsyncClient(timeout=2.0) as http:
+            deadline = time.monotonic() + 120.0
+            while True:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError("trampoline serve did not come up with a running estimator")
+                try:
+                    status = (await http.get(f"http://127.0.0.1:{port}/api/status")).json()
+                    if status["estimator"].get("error") or status["source"].get("error"):
+                        raise RuntimeError(f"no frames: {status['estimator']} {status['source']}")
+                    if status.get("processed_frames", 0) > 0 and status["zenoh"]["state"] == "running":
+                        break
+                except httpx.HTTPError:
+                    pass
+                await asyncio.sleep(0.2)
+        ws_arrivals: dict[int, int] = {}
+        async with websockets.connect(f"ws://127.0.0.1:{port}/ws", max_queue=None) as ws:
+            await ws.send(json.dumps({"type": "subscribe", "types": ["contacts"]}))
+            await asyncio.sleep(0.5)
+            zenoh_arrivals.clear()
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                try:
+                    text = await asyncio.wait_for(ws.recv(), 1.0)
+                except TimeoutError:
+                    continue
+                now = time.monotonic_ns()
+                message = json.loads(text)
+                if message.get("type") == "contacts":
+                    ws_arrivals[message["frame"]] = now - message["capture_ns"]
+        return ws_arrivals
+
+    with zenoh.open(build_config(mode="peer", listen=[endpoint], multicast_scouting=False)) as session:
+        session.declare_subscriber("trampoline/bench-serve/contacts", on_sample)
+        log = open(tmp / "serve.log", "w")  # noqa: SIM115
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "trampoline", "serve", "--config", str(config), "--device-id", "bench-serve",
+             "--port", str(port), "--data-dir", str(tmp / "serve-data"), "--zenoh-connect", endpoint,
+             "--zenoh-listen", "tcp/127.0.0.1:0", "--log-level", "warning"],
+            cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        try:
+            ws_arrivals = asyncio.run(main(proc))
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            log.close()
+        zenoh_lat = dict(zenoh_arrivals)
+    both = sorted(set(ws_arrivals) & set(zenoh_lat))
+    if not both:
+        raise RuntimeError("no frame was received on both paths")
+    z = sorted(zenoh_lat[f] / 1e6 for f in both)
+    w = sorted(ws_arrivals[f] / 1e6 for f in both)
+    diff = sorted((zenoh_lat[f] - ws_arrivals[f]) / 1e6 for f in both)
+    p99 = lambda v: v[min(len(v) - 1, int(0.99 * len(v)))]  # noqa: E731
+    return {"frames": len(both), "ws_only": len(set(ws_arrivals) - set(zenoh_lat)),
+            "zenoh_only": len(set(zenoh_lat) - set(ws_arrivals)),
+            "zenoh_p50": statistics.median(z), "zenoh_p99": p99(z), "ws_p50": statistics.median(w), "ws_p99": p99(w),
+            "diff_p50": statistics.median(diff)}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="measured seconds per run (default 5)")
     parser.add_argument("--hz", type=float, default=90.0)
     parser.add_argument("--devices", type=int, nargs="+", default=[1, 10, 30])
     parser.add_argument("--presence-trials", type=int, default=5, help="kill/restart trials for the class view (0: none)")
+    parser.add_argument("--no-serve", dest="serve", action="store_false",
+                        help="skip the real `trampoline serve` run (needs the estimator's calibration files)")
+    parser.add_argument("--serve-config", metavar="FILE", help="a trampoline.toml naming the calibration files to use")
     parser.add_argument("--no-router-restart", dest="router_restart", action="store_false",
                         help="skip the router restart measurement")
     parser.add_argument("--fleet", type=int, help=argparse.SUPPRESS)
@@ -449,6 +543,13 @@ def main() -> int:
                   "(includes Python start-up)")
             print(f"SIGKILL -> offline:      median {1000 * statistics.median(downs):.1f} ms, "
                   f"max {1000 * max(downs):.1f} ms (heartbeat timeout alone would be 3 s)")
+        if args.serve:
+            r = measure_serve(args.seconds, args.serve_config, Path(tmp))
+            print(f"\n# a real `trampoline serve` (simulator + estimator + analytics), capture -> client, {r['frames']} frames on both paths")
+            print(f"zenoh     p50 {r['zenoh_p50']:.2f} ms  p99 {r['zenoh_p99']:.2f} ms")
+            print(f"websocket p50 {r['ws_p50']:.2f} ms  p99 {r['ws_p99']:.2f} ms")
+            print(f"per frame, zenoh minus websocket: median {r['diff_p50']:+.2f} ms; "
+                  f"frames on one path only: websocket {r['ws_only']}, zenoh {r['zenoh_only']}")
         if args.router_restart:
             back = measure_router_restart(Path(tmp))
             print(f"gym router killed and started again -> client-mode trampoline online: {back:.2f} s")
