@@ -65,6 +65,20 @@ _UNIT_FOOT = _raw_outline(64)
 _UNIT_FOOT = _UNIT_FOOT - _polygon_centroid(_UNIT_FOOT)
 
 
+_FOOT_U_MIN, _FOOT_U_MAX = float(_UNIT_FOOT[:, 0].min()), float(_UNIT_FOOT[:, 0].max())
+_FOOT_V_MAX = float(np.abs(_UNIT_FOOT[:, 1]).max())
+
+
+def flat_zone(sole: Sole) -> tuple[float, float, float]:
+    """(offset along the length from the centroid, semi-axis along, semi-axis across) in mm of an
+    ellipse holding the whole outline: the region the rigid sole holds flat."""
+    a, b = sole.semi_axes
+    if sole.kind == "disk":
+        return 0.0, 1.02 * a, 1.02 * a
+    # An ellipse through the bounding box's corners region: widen so the ball of the foot fits.
+    return 0.5 * (_FOOT_U_MIN + _FOOT_U_MAX) * a, 1.02 * 0.5 * (_FOOT_U_MAX - _FOOT_U_MIN) * a, 1.36 * _FOOT_V_MAX * b
+
+
 def sole_outline(sole: Sole, x_mm: float, y_mm: float, n: int = 64) -> np.ndarray:
     """The outline (n, 2) in mat coordinates (mm) of ``sole`` with its centroid at (x, y)."""
     a, b = sole.semi_axes
@@ -159,8 +173,8 @@ class Membrane:
             dy = y - np.float32(ld.y_mm)
             du = dx * np.float32(c) + dy * np.float32(s)
             dv = dy * np.float32(c) - dx * np.float32(s)
-            a, b = ld.sole.semi_axes
-            e = np.sqrt((du / np.float32(0.95 * a)) ** 2 + (dv / np.float32(0.85 * b)) ** 2)
-            m = np.clip((np.float32(1.15) - e) / np.float32(0.3), 0.0, 1.0)
+            off, ea, eb = flat_zone(ld.sole)
+            e = np.sqrt(((du - np.float32(off)) / np.float32(ea)) ** 2 + (dv / np.float32(eb)) ** 2)
+            m = np.clip((np.float32(1.25) - e) / np.float32(0.25), 0.0, 1.0)
             w += m * (np.float32(ld.depth_mm) - w)
         return w

@@ -151,6 +151,14 @@ def other_lighting(scene: SceneParams, scene_seed: int | None = None) -> ScenePa
     return replace(scene, light=light, sensor=sensor, scene_seed=seed)
 
 
+def other_camera(scene: SceneParams) -> SceneParams:
+    """Another unit of the same product: a lens of the same family with different intrinsics, and
+    a different mounting error (for checks that nothing is tuned to one camera)."""
+    lens = replace(scene.lens, fx=129.5, fy=129.1, cx=316.9, cy=236.2, k1=0.035, k2=-0.011, k3=0.0024, k4=-0.00025)
+    mount = MountParams(offset_mm=(-2.6, 1.9, -1.5), tilt_deg=1.9, tilt_azimuth_deg=-120.0, yaw_deg=-3.4)
+    return replace(scene, lens=lens, mount=mount)
+
+
 def _coerce(value: Any, current: Any, where: str) -> Any:
     if dataclasses.is_dataclass(current):
         if not isinstance(value, Mapping):

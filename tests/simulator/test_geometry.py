@@ -11,9 +11,11 @@ from simulator.render import View, renderer_for
 from simulator.scene import SceneParams
 
 
-@pytest.fixture(scope="module")
-def renderer():
-    return renderer_for(SceneParams())
+@pytest.fixture(scope="module", params=["default camera", "other camera"])
+def renderer(request):
+    from simulator.scene import other_camera
+
+    return renderer_for(SceneParams() if request.param == "default camera" else other_camera(SceneParams()))
 
 
 def _dark_centroid(renderer, loads):
@@ -87,6 +89,12 @@ def test_deflected_mat_is_fixed_at_the_rim_and_flat_under_the_jig():
     for rr in (0.0, 20.0, 40.0):
         under = m.deflection(np.float32(100) + rr * np.cos(t), np.float32(-50) + rr * np.sin(t), [jig])
         assert np.allclose(under, 60.0, atol=0.2)
+    # A rigid foot sole holds the fabric at its depth over its whole outline.
+    from simulator.membrane import sole_outline
+
+    foot = Sole("foot", 260.0, 98.8, 0.7)
+    o = sole_outline(foot, -120.0, 90.0).astype(np.float32)
+    assert np.allclose(m.deflection(o[:, 0], o[:, 1], [Load(-120.0, 90.0, 80.0, foot)]), 80.0, atol=0.05)
     # A membrane, not a plane moving down: halfway to the rim it is much shallower.
     mid = m.deflection(np.array([300.0], np.float32), np.array([-50.0], np.float32), [jig])
     assert 5.0 < mid[0] < 40.0
