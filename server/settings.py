@@ -105,6 +105,20 @@ class ZenohSettings(_Section):
     # Find peers on the LAN by multicast (Zenoh's default); tests and routed gyms turn it off.
     multicast_scouting: bool = True
 
+    @field_validator("connect", "listen")
+    @classmethod
+    def _endpoints(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        from server.zenoh_config import check_endpoint
+
+        return tuple(check_endpoint(e) for e in value)
+
+    @field_validator("key_prefix")
+    @classmethod
+    def _key_chunk(cls, value: str) -> str:
+        from server.zenoh_config import check_key_chunk
+
+        return check_key_chunk(value, "Zenoh key prefix")
+
 
 class Settings(_Section):
     """The whole tree. Paths inside are as written; resolve them with ``resolve_path``."""

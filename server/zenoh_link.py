@@ -91,7 +91,7 @@ class ZenohLink:
         self._prefix = f"{settings.key_prefix}/{device_id}"
         self._session: zenoh.Session | None = None
         self._publishers: dict[str, zenoh.Publisher] = {}
-        self._entities: list[Any] = []  # queryable, liveliness token: undeclared on close
+        self._entities: list[Any] = []  # queryable, liveliness token: live until the session closes
         self._subscriber: Subscriber | None = None
         self._task: asyncio.Task[None] | None = None
         self._query_tasks: set[asyncio.Task[None]] = set()
