@@ -60,38 +60,14 @@ def plane_points(rays: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np
     return rm[:, :2] / z[:, None], ok
 
 
-FEW_OUTLINES = 8  # up to this many, OpenCV's direct fit one by one beats the batched numpy fit
-
-
-def _few_ellipses(pts: np.ndarray, starts: np.ndarray) -> EllipseFits:
-    """Fitzgibbon's direct fit (``cv2.fitEllipseDirect``) per segment; ``rms`` is not computed
-    (NaN) on this per-frame path."""
-    n = starts.size
-    ends = np.append(starts[1:], pts.shape[0])
-    centre = np.zeros((n, 2))
-    major, minor, angle = np.zeros(n), np.zeros(n), np.zeros(n)
-    ok = np.zeros(n, bool)
-    for i in range(n):
-        seg = pts[starts[i] : ends[i]]
-        if seg.shape[0] < 5:
-            continue
-        mean = seg.mean(axis=0)
-        scale = 1000.0 / max(float(np.abs(seg - mean).max()), 1e-12)
-        (cx, cy), (a, b), deg = cv2.fitEllipseDirect(((seg - mean) * scale).astype(np.float32))
-        if not (np.isfinite(a) and np.isfinite(b) and a > 0 and b > 0):
-            continue
-        ang = np.radians(deg)
-        if b > a:
-            a, b, ang = b, a, ang + np.pi / 2
-        centre[i] = mean + np.array([cx, cy]) / scale
-        major[i], minor[i], angle[i], ok[i] = a / scale, b / scale, ang, True
-    return EllipseFits(centre, major, minor, angle, np.full(n, np.nan), ok)
+FEW_OUTLINES = 8  # up to this many (a frame's contacts), OpenCV one by one beats batched numpy
+ROUND_ASPECT = (0.6, 0.9)  # minor/major: below, the extent; above, the ellipse's major axis
 
 
 @dataclass(frozen=True, slots=True)
 class OutlineShapes:
-    """Polygon measures, one row per outline: ``centre (F, 2)`` area centroid, ``length (F,)``
-    extent along the principal axis, ``axis_rad (F,)`` that axis' direction, ``ok (F,)``."""
+    """Plane measures, one row per outline: ``centre (F, 2)`` area centroid, ``length (F,)``
+    (see the module docstring), ``axis_rad (F,)`` principal axis direction, ``ok (F,)``."""
 
     centre: np.ndarray
     length: np.ndarray
@@ -99,9 +75,9 @@ class OutlineShapes:
     ok: np.ndarray
 
 
-def outline_shapes(points: np.ndarray, starts: np.ndarray) -> OutlineShapes:
-    """Centroid, principal axis and length of each closed polygon
-    ``points[starts[i]:starts[i+1]]`` (points in order along the outline)."""
+def polygon_moments(points: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+    """Area centroid, principal axis and extent along it of each closed polygon
+    ``points[starts[i]:starts[i+1]]`` (points in order along the outline), batched."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     starts = np.asarray(starts, dtype=np.int64).ravel()
     n_sets = starts.size
@@ -110,8 +86,7 @@ def outline_shapes(points: np.ndarray, starts: np.ndarray) -> OutlineShapes:
     mean = np.add.reduceat(pts, starts, axis=0) / counts[:, None]
     q = pts - mean[seg]
     nxt = np.arange(pts.shape[0]) + 1
-    ends = starts + counts - 1
-    nxt[ends] = starts  # close each polygon
+    nxt[starts + counts - 1] = starts  # close each polygon
     x, y = q[:, 0], q[:, 1]
     xn, yn = x[nxt], y[nxt]
     cross = x * yn - xn * y
@@ -136,52 +111,78 @@ def outline_shapes(points: np.ndarray, starts: np.ndarray) -> OutlineShapes:
     return OutlineShapes(centre, length, axis, ok)
 
 
-ROUND_ASPECT = (0.6, 0.9)  # minor/major: below, the extent; above, the ellipse's major axis
+def _blend_length(extent: np.ndarray, fits: EllipseFits) -> np.ndarray:
+    major = np.where(fits.ok, fits.major, 0.0)
+    aspect = np.where(major > 0, fits.minor / np.where(major > 0, major, 1.0), 0.0)
+    w = np.clip((aspect - ROUND_ASPECT[0]) / (ROUND_ASPECT[1] - ROUND_ASPECT[0]), 0.0, 1.0)
+    return w * major + (1.0 - w) * extent
+
+
+def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+    """The same measures with OpenCV per outline (``cv2.moments`` of the polygon,
+    ``cv2.fitEllipseDirect``): the per-frame path."""
+    n = starts.size
+    ends = np.append(starts[1:], pts.shape[0])
+    centre = np.zeros((n, 2))
+    extent, major, minor, axis = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    ok = np.zeros(n, bool)
+    for i in range(n):
+        seg = pts[starts[i] : ends[i]]
+        if seg.shape[0] < 5:
+            continue
+        mean = seg.mean(axis=0)
+        q = seg - mean
+        scale = 1000.0 / max(float(np.abs(q).max()), 1e-12)
+        q32 = (q * scale).astype(np.float32)
+        m = cv2.moments(q32)
+        (ex, ey), (a, b), _ = cv2.fitEllipseDirect(q32)
+        if abs(m["m00"]) < 1e-9 or not (np.isfinite(a) and np.isfinite(b) and a > 0 and b > 0):
+            continue
+        ang = 0.5 * np.arctan2(2.0 * m["mu11"], m["mu20"] - m["mu02"])
+        proj = q[:, 0] * np.cos(ang) + q[:, 1] * np.sin(ang)
+        centre[i] = mean + np.array([m["m10"], m["m01"]]) / (m["m00"] * scale)
+        extent[i] = proj.max() - proj.min()
+        major[i], minor[i] = max(a, b) / scale, min(a, b) / scale
+        axis[i], ok[i] = ang, True
+    fits = EllipseFits(centre, major, minor, axis, np.full(n, np.nan), ok)
+    return OutlineShapes(centre, _blend_length(extent, fits), axis, ok)
 
 
 def plane_shapes(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> OutlineShapes:
-    """The outlines ``rays[starts[i]:starts[i+1]]`` met with the z = 1 mat plane, measured
-    (centroid, principal axis, and the length as described in the module docstring)."""
-    shapes = _plane_polygons(rays, starts, rotation)
-    fits = plane_ellipses(rays, starts, rotation)
-    aspect = np.where(fits.major > 0, fits.minor / np.where(fits.major > 0, fits.major, 1.0), 0.0)
-    w = np.clip((aspect - ROUND_ASPECT[0]) / (ROUND_ASPECT[1] - ROUND_ASPECT[0]), 0.0, 1.0)
-    w = np.where(fits.ok, w, 0.0)
-    length = w * np.where(fits.ok, fits.major, 0.0) + (1.0 - w) * shapes.length
-    return OutlineShapes(shapes.centre, length, shapes.axis_rad, shapes.ok)
-
-
-def _plane_polygons(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> OutlineShapes:
-    pts, ok = plane_points(rays, rotation)
-    if not ok.all():
-        seg = np.repeat(np.arange(starts.size), np.diff(np.append(starts, rays.shape[0])))
-        counts = np.bincount(seg[ok], minlength=starts.size)
-        if np.any(counts < 3):
-            shapes = outline_shapes(pts, starts)
-            return OutlineShapes(shapes.centre, shapes.length, shapes.axis_rad,
-                                 shapes.ok & (counts >= 3))
-        pts = pts[ok]
+    """The outlines ``rays[starts[i]:starts[i+1]]`` (in order along each outline) met with the
+    z = 1 mat plane and measured: centroid, principal axis, length (module docstring)."""
+    starts = np.asarray(starts, dtype=np.int64)
+    pts, hit = plane_points(rays, rotation)
+    counts = np.diff(np.append(starts, rays.shape[0]))
+    if not hit.all():
+        # Rays grazing the plane carry no geometry: leave them out.
+        seg = np.repeat(np.arange(starts.size), counts)
+        counts = np.bincount(seg[hit], minlength=starts.size)
+        pts = pts[hit]
         starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    return outline_shapes(pts, starts)
+    usable = counts >= 5
+    if not usable.all():
+        out = OutlineShapes(np.full((starts.size, 2), np.nan), np.full(starts.size, np.nan),
+                            np.zeros(starts.size), np.zeros(starts.size, bool))
+        if usable.any():
+            seg = np.repeat(np.arange(starts.size), counts)
+            sub_counts = counts[usable]
+            sub = plane_shapes_of_points(pts[usable[seg]], np.concatenate(
+                [[0], np.cumsum(sub_counts)[:-1]]).astype(np.int64))
+            out.centre[usable], out.length[usable] = sub.centre, sub.length
+            out.axis_rad[usable], out.ok[usable] = sub.axis_rad, sub.ok
+        return out
+    return plane_shapes_of_points(pts, starts)
 
 
-def plane_ellipses(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> EllipseFits:
-    """One ellipse in the z = 1 mat plane per outline ``rays[starts[i]:starts[i+1]]``."""
-    pts, ok = plane_points(rays, rotation)
-    if not ok.all():
-        # Rays grazing the plane: keep them out, keeping every segment non-empty.
-        seg = np.repeat(np.arange(starts.size), np.diff(np.append(starts, rays.shape[0])))
-        keep = ok.copy()
-        counts = np.bincount(seg[keep], minlength=starts.size)
-        empty = counts == 0
-        if empty.any():
-            keep |= np.isin(seg, np.flatnonzero(empty))
-            counts = np.bincount(seg[keep], minlength=starts.size)
-        pts = pts[keep]
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+def plane_shapes_of_points(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+    """Measures of plane outlines ``pts (P, 2)`` split at ``starts`` (each >= 5 points)."""
     if starts.size <= FEW_OUTLINES:
-        return _few_ellipses(pts, starts)
-    return fit_ellipses(pts, starts)
+        return _shapes_one_by_one(pts, starts)
+    poly = polygon_moments(pts, starts)
+    fits = fit_ellipses(pts, starts)
+    return OutlineShapes(poly.centre, _blend_length(poly.length, fits), poly.axis_rad,
+                         poly.ok & fits.ok)
 
 
 def contacts_from_shapes(shapes: OutlineShapes, pose: MatPose) -> np.ndarray:
@@ -195,19 +196,11 @@ def contacts_from_shapes(shapes: OutlineShapes, pose: MatPose) -> np.ndarray:
     return out
 
 
-def contacts_from_ellipses(fits: EllipseFits, pose: MatPose) -> np.ndarray:
-    """``(F, 3)`` contact positions X, Y, Z (mm) from plane ellipses under ``pose``."""
-    h = pose.contact_size_mm / np.where(fits.major > 1e-9, fits.major, np.nan)
-    out = np.empty((fits.major.size, 3))
-    out[:, 0] = fits.centre[:, 0] * h + pose.offset_mm[0]
-    out[:, 1] = fits.centre[:, 1] * h + pose.offset_mm[1]
-    out[:, 2] = pose.mat_distance_mm - h
-    out[~fits.ok] = np.nan
-    return out
-
-
-def locate_contacts(rays: np.ndarray, starts: np.ndarray, pose: MatPose) -> tuple[np.ndarray, OutlineShapes]:
+def locate_contacts(rays: np.ndarray, starts: np.ndarray, pose: MatPose,
+                    rotation: np.ndarray | None = None) -> tuple[np.ndarray, OutlineShapes]:
     """``(F, 3)`` X, Y, Z of the outlines ``rays (M, 3)`` (points in order along each outline)
-    split at ``starts (F,)``, and the plane shapes they came from."""
-    shapes = plane_shapes(rays, np.asarray(starts, dtype=np.int64), rotation_matrix(pose.rotvec))
+    split at ``starts (F,)``, and the plane shapes they came from. ``rotation`` is
+    ``rotation_matrix(pose.rotvec)``, passed in to save recomputing it per frame."""
+    rot = rotation_matrix(pose.rotvec) if rotation is None else rotation
+    shapes = plane_shapes(rays, np.asarray(starts, dtype=np.int64), rot)
     return contacts_from_shapes(shapes, pose), shapes

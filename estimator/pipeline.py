@@ -7,7 +7,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from estimator.backprojection import locate_contacts
+from estimator.backprojection import locate_contacts, rotation_matrix
 from estimator.camera import CameraModel
 from estimator.contact import Contact, Ellipse, FrameEstimate
 from estimator.correction import Correction, paper_depth, paper_planar
@@ -67,6 +67,7 @@ class Estimator:
                                         max_contacts=s.shadow.max_contacts)
         else:
             self._pose = correction.mat_pose()
+            self._rotation = rotation_matrix(self._pose.rotvec)
 
     @property
     def method(self) -> str:
@@ -131,7 +132,7 @@ class Estimator:
             return np.stack([x, y, z_hat], axis=1)
         rays = np.concatenate([m.rays for m in ms])
         starts = np.cumsum([0] + [m.rays.shape[0] for m in ms[:-1]]).astype(np.int64)
-        xyz, _ = locate_contacts(rays, starts, self._pose)
+        xyz, _ = locate_contacts(rays, starts, self._pose, self._rotation)
         return xyz
 
     def process(self, frame_bgr: np.ndarray) -> FrameEstimate:

@@ -95,6 +95,7 @@ class Shadow:
 
 
 _OFFSETS = np.arange(-3.0, 4.0)  # samples along each ray, pixels from the contour point
+_OFFSETS_F32 = _OFFSETS.astype(np.float32)
 _MAX_OUTLINE_POINTS = 96  # enough for a sub-pixel ellipse; more only costs time
 
 
@@ -212,20 +213,17 @@ class ShadowFinder:
         outline, valid_fraction = _iso_outline(best, centre, ratio, mat, 0.5 * (core + lit))
         if outline.shape[0] < 8:
             return None
-        (ecx, ecy), (ea, eb), edeg = cv2.fitEllipse(outline.astype(np.float32))
+        (ecx, ecy), (ea, eb), edeg = cv2.fitEllipse(outline)
         ang = np.radians(edeg)
         if eb > ea:
             ea, eb, ang = eb, ea, ang + np.pi / 2
-        # Fit residual: radial misfit of the points from the fitted ellipse, roughly.
-        ca, sa = np.cos(ang), np.sin(ang)
-        dx, dy = outline[:, 0] - ecx, outline[:, 1] - ecy
-        u = (dx * ca + dy * sa) * (2.0 / max(ea, 1e-6))
-        v = (dy * ca - dx * sa) * (2.0 / max(eb, 1e-6))
-        misfit = np.sqrt(u * u + v * v) - 1.0
-        rms = float(np.sqrt(misfit @ misfit / misfit.size) * np.sqrt(ea * eb) / 2)
-        outline += (x0 + xa, y0 + ya)
+        # Confidence: edge contrast, how much of the outline was found, and how well the blob
+        # fills its ellipse (a disk or a sole nearly does; a ragged lighting artefact does not).
+        fill = area / max(np.pi / 4 * ea * eb, 1e-9)
+        shape = max(0.0, 1.0 - 2.0 * abs(1.0 - fill))
         contrast = min(1.0, (lit - core) / 0.5)
-        confidence = contrast * valid_fraction * float(np.exp(-rms / 1.5))
+        confidence = contrast * valid_fraction * shape
+        outline = outline.astype(np.float64) + (x0 + xa, y0 + ya)
         return Shadow(outline, float(area), core, lit, float(np.clip(confidence, 0.0, 1.0)),
                       (float(ecx + x0 + xa), float(ecy + y0 + ya), float(ea), float(eb), float(ang)))
 
@@ -233,14 +231,14 @@ class ShadowFinder:
         """(core, lit) ratio levels around one blob: the darkest decile of the candidate pixels
         and the median of a ring of mat 5 to 9 px out (beyond the penumbra, still close)."""
         ratio_in = ratio[cand > 0]
-        inner = cv2.dilate(cand, self._ring_inner)
-        outer = cv2.dilate(cand, self._ring_outer)
-        ratio_lit = ratio[(outer > inner) & (mat > 0)]
+        ring = cv2.subtract(cv2.dilate(cand, self._ring_outer), cv2.dilate(cand, self._ring_inner))
+        ratio_lit = ratio[cv2.bitwise_and(ring, mat) > 0]
         if ratio_in.size == 0 or ratio_lit.size < 8:
             return None
         k = max(ratio_in.size // 10, 1)
         core = float(np.partition(ratio_in, k - 1)[:k].mean())
-        lit = float(np.median(ratio_lit))
+        half = ratio_lit.size // 2
+        lit = float(np.partition(ratio_lit, half)[half])  # the median
         return core, lit
 
 
@@ -249,48 +247,33 @@ def _iso_outline(contour: np.ndarray, centre: np.ndarray, ratio: np.ndarray, mat
     """Sub-pixel points ``(M, 2)`` where ``ratio`` crosses ``level``, searched along rays from
     ``centre`` through (up to ``_MAX_OUTLINE_POINTS``) contour pixels, and the fraction of rays
     that found a crossing inside the mat."""
-    pts = contour.reshape(-1, 2).astype(np.float64)
+    pts = contour.reshape(-1, 2).astype(np.float32)
     if pts.shape[0] > _MAX_OUTLINE_POINTS:
         pts = pts[np.linspace(0, pts.shape[0] - 1, _MAX_OUTLINE_POINTS).astype(np.intp)]
-    dvec = pts - centre
-    norm = np.hypot(dvec[:, 0], dvec[:, 1])
+    dvec = pts - centre.astype(np.float32)
+    norm = np.sqrt((dvec * dvec).sum(axis=1))
     keep = norm > 1.0
-    pts, dvec, norm = pts[keep], dvec[keep], norm[keep]
+    if not keep.all():
+        pts, dvec, norm = pts[keep], dvec[keep], norm[keep]
     if pts.shape[0] == 0:
         return np.zeros((0, 2)), 0.0
     n = dvec / norm[:, None]
-    sx = pts[:, 0:1] + n[:, 0:1] * _OFFSETS
-    sy = pts[:, 1:2] + n[:, 1:2] * _OFFSETS
-    h, w = ratio.shape
-    in_crop = ((sx >= 0) & (sx <= w - 1) & (sy >= 0) & (sy <= h - 1)).all(axis=1)
-    s = _bilinear(ratio, np.clip(sx, 0, w - 1.001), np.clip(sy, 0, h - 1.001))
+    sx = pts[:, 0:1] + n[:, 0:1] * _OFFSETS_F32
+    sy = pts[:, 1:2] + n[:, 1:2] * _OFFSETS_F32
+    # Bilinear samples along every ray in one call (the crop's margin keeps them inside).
+    s = cv2.remap(ratio, sx, sy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     below = s < level
     cross = below[:, :-1] & ~below[:, 1:]
     first = np.argmax(cross, axis=1)  # the first crossing going outward
     rows = np.arange(s.shape[0])
-    ok = cross[rows, first] & below[:, 0] & in_crop
+    ok = cross[rows, first] & below[:, 0]
     s0, s1 = s[rows, first], s[rows, first + 1]
-    gap = s1 - s0
-    frac = np.clip((level - s0) / np.where(gap > 1e-9, gap, 1e-9), 0.0, 1.0)
-    t = _OFFSETS[first] + frac
+    gap = np.maximum(s1 - s0, 1e-9)
+    frac = np.minimum(np.maximum((level - s0) / gap, 0.0), 1.0)
+    t = _OFFSETS_F32[first] + frac.astype(np.float32)
     out = pts + n * t[:, None]
     # Points whose edge lies on the mat's rim are the mask's edge, not the shadow's.
-    ix = np.clip(np.rint(out[:, 0]).astype(np.intp), 0, w - 1)
-    iy = np.clip(np.rint(out[:, 1]).astype(np.intp), 0, h - 1)
-    ok &= mat[iy, ix] > 0
+    on_mat = cv2.remap(mat, out.reshape(-1, 1, 2), None, cv2.INTER_NEAREST,
+                       borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    ok &= on_mat.ravel() > 0
     return out[ok], float(ok.mean())
-
-
-def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``img (H, W)`` at float coordinates (inside the image)."""
-    x0 = x.astype(np.intp)
-    y0 = y.astype(np.intp)
-    fx = x - x0
-    fy = y - y0
-    a = img[y0, x0]
-    b = img[y0, x0 + 1]
-    c = img[y0 + 1, x0]
-    d = img[y0 + 1, x0 + 1]
-    top = a + (b - a) * fx
-    bottom = c + (d - c) * fx
-    return top + (bottom - top) * fy
