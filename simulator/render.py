@@ -186,16 +186,17 @@ class Renderer:
         lo = np.full_like(tx, self.D - deepest)
         hi = np.full_like(tx, self.D + 0.5)
         found = np.zeros(tx.shape, bool)
-        prev = lo.copy()
+        prev = np.float32(self.D - deepest)
         for k in range(1, steps + 1):
             h = np.float32(self.D - deepest + (deepest + 0.5) * k / steps)
             x, y = self._xy(h, tx, ty)
             wk = cv2.remap(w, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            new = ~found & (h - np.float32(self.D) + wk >= 0)
+            new = wk >= np.float32(self.D) - h
+            new &= ~found
             np.copyto(lo, prev, where=new)
-            np.copyto(hi, np.full_like(hi, h), where=new)
+            np.copyto(hi, h, where=new)
             found |= new
-            prev = np.full_like(prev, h)
+            prev = h
         return lo, hi
 
     def _newton(self, h: np.ndarray, tx: np.ndarray, ty: np.ndarray, field: np.ndarray, iterations: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -237,7 +238,7 @@ class Renderer:
         h = self._newton(up, self.tx, self.ty, field, self.full_iterations, up - np.float32(4.0), up + np.float32(4.0))
         # ... except along silhouettes (a steep wall hiding fabric behind it), where upsampling
         # blends two surfaces and Newton has to travel: march those pixels again at full resolution.
-        band = (np.abs(h - up) > np.float32(0.7)).astype(np.uint8)
+        band = (np.abs(h - up) > np.float32(1.5)).astype(np.uint8)
         if band.any():
             band = cv2.dilate(band, np.ones((3, 3), np.uint8))
             idx = np.nonzero(band)
@@ -246,7 +247,7 @@ class Renderer:
             pad = (-n) % cols
             tx1 = np.concatenate([self.tx[idx], np.zeros(pad, np.float32)]).reshape(-1, cols)
             ty1 = np.concatenate([self.ty[idx], np.zeros(pad, np.float32)]).reshape(-1, cols)
-            lo1, hi1 = self._first_crossing(tx1, ty1, w, deepest, 3 * self.march_steps)
+            lo1, hi1 = self._first_crossing(tx1, ty1, w, deepest, 2 * self.march_steps)
             h[idx] = self._newton(0.5 * (lo1 + hi1), tx1, ty1, field, self.half_iterations + 1, lo1, hi1).ravel()[:n]
             self.last_fold_pixels = n
         h = np.clip(h, np.float32(self.D - self.scene.trampoline.max_depth_mm), np.float32(self.D))
