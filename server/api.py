@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Depends, Path, Request
 from fastapi.responses import JSONResponse, PlainTextResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -130,7 +130,34 @@ class Saved(BaseModel):
     note: str
 
 
-router = APIRouter(prefix="/api")
+class ErrorOut(BaseModel):
+    error: str
+    detail: Any = None
+
+
+class CsvResponse(PlainTextResponse):
+    media_type = "text/csv"
+
+
+# Every error answer has the ErrorOut shape (app.py's handlers), documented so that clients and
+# the schema checks know it; 422 replaces FastAPI's default validation-error schema, which we
+# do not send.
+_ERRORS = {
+    400: "the body is not valid JSON",
+    401: "the bearer token is missing or wrong (server reachable off-host)",
+    404: "no such session, calibration kind or file",
+    409: "a session is already open",
+    413: "body too large",
+    422: "invalid request: detail names each bad field",
+    503: "the data folder cannot be written",
+    507: "the disk is full",
+}
+router = APIRouter(
+    prefix="/api", responses={code: {"model": ErrorOut, "description": text} for code, text in _ERRORS.items()}
+)
+# SQLite integers are 64-bit: a larger id is no session, not an overflow.
+SessionId = Annotated[int, Path(ge=-(2**63), le=2**63 - 1)]
+Kind = Annotated[Literal["camera", "correction"], Path(description="which calibration file")]
 
 
 def _session_out(rt: Runtime, record: SessionRecord, with_figures: bool = True) -> SessionOut:
@@ -185,12 +212,12 @@ def current_session(rt: RuntimeDep) -> SessionOut:
 
 
 @router.get("/sessions/{session_id}", response_model=SessionOut)
-def get_session(session_id: int, rt: RuntimeDep) -> SessionOut:
+def get_session(session_id: SessionId, rt: RuntimeDep) -> SessionOut:
     return _session_out(rt, _get_record(rt, session_id))
 
 
 @router.post("/sessions/{session_id}/stop", response_model=SessionOut, dependencies=Guarded)
-def stop_session(session_id: int, rt: RuntimeDep) -> SessionOut:
+def stop_session(session_id: SessionId, rt: RuntimeDep) -> SessionOut:
     record = rt.stop_session(session_id)
     if record is None:
         raise ApiError(404, "not_found", f"no session {session_id}")
@@ -198,7 +225,7 @@ def stop_session(session_id: int, rt: RuntimeDep) -> SessionOut:
 
 
 @router.get("/sessions/{session_id}/landings.json", response_model=LandingsOut)
-def landings_json(session_id: int, rt: RuntimeDep) -> LandingsOut:
+def landings_json(session_id: SessionId, rt: RuntimeDep) -> LandingsOut:
     _get_record(rt, session_id)
     assert rt.store is not None
     return LandingsOut(session_id=session_id, landings=rt.store.landings(session_id))
@@ -219,8 +246,13 @@ def landings_csv_text(landings: list[dict[str, Any]]) -> str:
     return out.getvalue()
 
 
-@router.get("/sessions/{session_id}/landings.csv", response_class=PlainTextResponse)
-def landings_csv(session_id: int, rt: RuntimeDep) -> Response:
+@router.get(
+    "/sessions/{session_id}/landings.csv", response_class=CsvResponse,
+    # Errors stay JSON here too (FastAPI would document them under text/csv only).
+    responses={code: {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorOut"}}}}
+               for code in _ERRORS},
+)
+def landings_csv(session_id: SessionId, rt: RuntimeDep) -> Response:
     _get_record(rt, session_id)
     assert rt.store is not None
     return Response(
@@ -231,7 +263,7 @@ def landings_csv(session_id: int, rt: RuntimeDep) -> Response:
 
 
 @router.get("/sessions/{session_id}/summary.json", response_model=SummaryOut)
-def summary_json(session_id: int, rt: RuntimeDep) -> SummaryOut:
+def summary_json(session_id: SessionId, rt: RuntimeDep) -> SummaryOut:
     record = _get_record(rt, session_id)
     session = _session_out(rt, record)
     return SummaryOut(session=session, figures=session.figures)
@@ -301,7 +333,9 @@ async def validate_config(request: Request, rt: RuntimeDep) -> Validated:
     return Validated(valid=True, kind="configuration", summary=settings.model_dump(mode="json"))
 
 
-@router.put("/config", response_model=Saved, dependencies=Guarded, openapi_extra=_TOML_BODY)
+@router.put(
+    "/config", response_model=Saved, dependencies=Guarded, openapi_extra=_TOML_BODY
+)
 async def put_config(request: Request, rt: RuntimeDep) -> Saved:
     body = await _body(request)
     _validate_config(rt, _text(body, "configuration"))
@@ -314,12 +348,6 @@ async def put_config(request: Request, rt: RuntimeDep) -> Saved:
 
 
 # -- calibration -------------------------------------------------------------------------
-
-
-def _kind(kind: str) -> str:
-    if kind not in CALIBRATION_KINDS:
-        raise ApiError(404, "not_found", f"no calibration kind {kind!r}; one of {list(CALIBRATION_KINDS)}")
-    return kind
 
 
 def _parse_calibration(kind: str, body: bytes) -> tuple[Any, dict[str, Any]]:
@@ -354,26 +382,37 @@ def calibration_overview(rt: RuntimeDep) -> dict[str, Any]:
     } | {"estimator_ready": bool(build and build.estimator), "error": build.error if build else None}
 
 
-@router.get("/calibration/{kind}")
-def get_calibration(kind: str, rt: RuntimeDep) -> Response:
-    path = calibration_path(rt.settings, _kind(kind))
+@router.get(
+    "/calibration/{kind}",
+    response_class=Response,
+    responses={200: {"content": {"application/json": {"schema": {"type": "object"}}}}},
+)
+def get_calibration(kind: Kind, rt: RuntimeDep) -> Response:
+    path = calibration_path(rt.settings, kind)
     try:
         return Response(path.read_bytes(), media_type="application/json")
     except OSError:
         raise ApiError(404, "not_found", f"{kind}: no file at {path}") from None
 
 
-@router.post("/calibration/{kind}/validate", response_model=Validated, openapi_extra=_JSON_BODY)
-async def validate_calibration(kind: str, request: Request, rt: RuntimeDep) -> Validated:
-    obj, data = _parse_calibration(_kind(kind), await _body(request))
+@router.post(
+    "/calibration/{kind}/validate", response_model=Validated, openapi_extra=_JSON_BODY
+)
+async def validate_calibration(kind: Kind, request: Request, rt: RuntimeDep) -> Validated:
+    obj, data = _parse_calibration(kind, await _body(request))
     summary = {k: v for k, v in data.items() if isinstance(v, (str, int, float)) and not isinstance(v, bool)}
     return Validated(valid=True, kind=kind, summary=summary)
 
 
-@router.put("/calibration/{kind}", response_model=Saved, dependencies=Guarded, openapi_extra=_JSON_BODY)
-async def put_calibration(kind: str, request: Request, rt: RuntimeDep) -> Saved:
+@router.put(
+    "/calibration/{kind}",
+    response_model=Saved,
+    dependencies=Guarded,
+    openapi_extra=_JSON_BODY,
+)
+async def put_calibration(kind: Kind, request: Request, rt: RuntimeDep) -> Saved:
     body = await _body(request)
-    obj, data = _parse_calibration(_kind(kind), body)
+    obj, data = _parse_calibration(kind, body)
     # The pair must build an estimator together before anything is written.
     from server.estimation import load_calibration
 
