@@ -7,6 +7,7 @@ is byte for byte the same on the WebSocket and on Zenoh; the queryable answers w
 
 import asyncio
 import json
+import subprocess
 import sys
 import threading
 import time
@@ -21,9 +22,9 @@ from server.zenoh_config import build_config
 
 REPO = Path(__file__).resolve().parents[2]
 
-pytestmark = pytest.mark.slow
 
 
+@pytest.mark.slow
 def test_serve_survives_a_missing_router_then_joins_it_with_one_schema(tmp_path, free_port, processes, until):
     router = f"tcp/127.0.0.1:{free_port()}"
     port = free_port()
@@ -108,6 +109,7 @@ def test_serve_survives_a_missing_router_then_joins_it_with_one_schema(tmp_path,
     assert "Traceback" not in logs["serve"], logs["serve"]
 
 
+@pytest.mark.slow
 def test_no_zenoh_flag_turns_it_off(tmp_path, free_port, processes, until):
     port = free_port()
     processes.start("serve", [sys.executable, "-m", "trampoline", "serve", "--no-zenoh", "--port", str(port),
@@ -120,3 +122,15 @@ def test_no_zenoh_flag_turns_it_off(tmp_path, free_port, processes, until):
             assert "zenoh" not in body.json()
 
     asyncio.run(main())
+
+
+@pytest.mark.parametrize(
+    ("flags", "needle"),
+    [(["--zenoh-connect", "192.168.1.2:7447"], "not of the form proto/address"),
+     (["--zenoh-listen", "tcp/127.0.0.1:0", "--zenoh-listen", "nowhere"], "'nowhere'"),
+     (["--zenoh-mode", "router"], "invalid choice")],
+)
+def test_bad_zenoh_flags_are_refused_in_one_line(flags, needle):
+    out = subprocess.run([sys.executable, "-m", "trampoline", "serve", *flags], cwd=REPO,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and needle in out.stderr and "Traceback" not in out.stderr, out.stderr
