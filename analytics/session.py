@@ -177,15 +177,21 @@ class SessionTracker:
             if x.left_depth_mm and x.right_depth_mm
         ]
 
+        # rhythm intervals: from a landing straight into the next jump (the next landing was
+        # launched by a bounce, not by standing, and came soon enough)
+        bounced = np.array(
+            [x.contact_time_s is not None and x.contact_time_s <= s.max_bounce_contact_s for x in lands[1:]], bool
+        )
         iv = np.diff(t)
-        iv = iv[(iv > 0) & (iv <= s.max_interval_s)]
+        keep = (iv > 0) & (iv <= s.max_interval_s) & bounced
+        iv = iv[keep]
         iv_mean = iv_sd = iv_cv = bpm = bpm_err = on_beat = None
         if len(iv):
             iv_mean = float(iv.mean())
             iv_sd = float(iv.std(ddof=1)) if len(iv) > 1 else 0.0
             iv_cv = 100.0 * iv_sd / iv_mean
-            recent = np.diff(t[first_in_win:])
-            recent = recent[(recent > 0) & (recent <= s.max_interval_s)]
+            # interval j joins landings j - 1 and j; recent ones have both in the window
+            recent = np.diff(t)[keep & (np.arange(1, n) > first_in_win)]
             if len(recent) and now_t_s - t[-1] <= s.max_interval_s:
                 bpm = float(60.0 / np.median(recent))
             if self.target_bpm is not None:

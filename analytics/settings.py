@@ -44,6 +44,7 @@ class AnalyticsSettings:
     # --- session figures ------------------------------------------------------------------
     rolling_window_s: float = 15.0  # window of the rolling jump rate and the live intensity
     max_interval_s: float = 2.5  # a longer gap between landings is a pause, not a rhythm interval
+    max_bounce_contact_s: float = 1.0  # a jump launched by a longer contact came from standing
     rest_met: float = 1.3  # MET while standing on the mat (Compendium 07040, standing quietly)
     muscle_efficiency: float = 0.25  # positive-work efficiency of muscle (Margaria 1968)
     rhythm_tolerance: float = 0.05  # an interval within this fraction of the target period is on beat

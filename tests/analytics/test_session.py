@@ -150,3 +150,14 @@ def test_documented_sanity_figures(height_mm, expected_met):
     # docs/analytics.md: bouncing at 120/min at these heights
     work = 120 * energy.jump_work_j_per_kg(height_mm, 0.25)
     assert energy.met(work, 60.0, 1.3) == pytest.approx(expected_met, abs=0.05)
+
+
+def test_a_jump_out_of_standing_is_no_rhythm_interval():
+    tr = SessionTracker(70.0, start_t_s=0.0)
+    for i in range(1, 11):
+        tr.add(landing(0.5 * i, i))
+    tr.add(landing(7.0, 11, contact=1.6))  # stood 1.6 s, then jumped: 2.0 s after the last landing
+    for i in range(12, 20):
+        tr.add(landing(7.0 + 0.5 * (i - 11), i))
+    f = tr.figures(11.0)
+    assert f.interval_mean_s == pytest.approx(0.5) and f.interval_cv_pct == pytest.approx(0.0, abs=1e-6)
