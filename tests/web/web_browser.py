@@ -187,7 +187,10 @@ class Pages:
 
 
 def screenshot(page: Any, name: str) -> Path:
-    """Save a full-page screenshot as a test artefact: artifacts/screenshots/<name>.png."""
+    """Save a full-page screenshot as a test artefact: artifacts/screenshots/<name>.png, after
+    checking that the page fits its viewport's width (no sideways scrolling on a phone)."""
+    width = page.evaluate("() => [document.documentElement.scrollWidth, window.innerWidth]")
+    assert width[0] <= width[1], f"{name}: the page is {width[0]} px wide in a {width[1]} px viewport"
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     path = SCREENSHOTS / f"{name}.png"
     page.screenshot(path=str(path), full_page=True)

@@ -22,12 +22,17 @@ export function lineChart(el, { series, data, xLabel = "", xIsTime = false, heig
   el.replaceChildren();
   const opts = {
     ...sizeOf(el, height),
-    scales: { x: { time: xIsTime }, y: yRange ? { range: yRange } : {} },
+    scales: {
+      // One point (or all at one x) would give uPlot an empty x range: widen it around the point.
+      x: { time: xIsTime, range: (u, min, max) => (min === max || min === null ? [(min ?? 0) - 30, (max ?? 0) + 30] : [min, max]) },
+      y: yRange ? { range: yRange } : {},
+    },
     axes: [
       {
         ...AXIS,
         label: xLabel,
         labelSize: xLabel ? 20 : 0,
+        space: xIsTime ? 90 : 50, // px between ticks: room for "18:32:05"
         // Wall-clock axes as 24-hour times (uPlot's default adds the date, too long on a phone).
         values: xIsTime ? (u, splits) => splits.map((s) => new Date(s * 1000).toLocaleTimeString([], { hour12: false })) : undefined,
       },

@@ -15,8 +15,13 @@ function latencyText(status) {
 }
 
 /** Say on the page when the camera or the estimator does not work (the stream then carries no feet). */
-function showProblems(banner, status) {
+function showProblems(banner, status, previous) {
   const problems = [];
+  const failed = status.failed_frames;
+  if (typeof failed === "number" && previous && typeof previous.failed_frames === "number" && failed > previous.failed_frames) {
+    const why = typeof status.last_failure === "string" ? status.last_failure.split("\n")[0].slice(0, 160) : "";
+    problems.push(`${failed - previous.failed_frames} frames failed since the last status${why ? `: ${why}` : ""}`);
+  }
   const source = status.source;
   if (source && source.state && source.state !== "running") {
     problems.push(`Camera ${source.state}${source.error ? `: ${source.error}` : ""}${source.retries ? ` (retry ${source.retries})` : ""}`);
@@ -43,8 +48,8 @@ export function bindConnection(stream, { rateType = "contacts", extra = () => ""
 
   const banner = document.getElementById("source-banner");
   stream.on("status", (m) => {
+    if (banner) showProblems(banner, m, lastStatus);
     lastStatus = m;
-    if (banner) showProblems(banner, m);
   });
   stream.on("state", ({ state, retryInMs }) => {
     box.dataset.state = state;

@@ -173,7 +173,8 @@ $("session-stop").addEventListener("click", async () => {
   await act(async () => {
     const stopped = await api(`/api/sessions/${id}/stop`, { method: "POST" });
     applySession({ ...(stopped || {}), session_id: id, state: "closed" });
-    say(`Session ${id} stopped: ${state.lastFigures && state.lastFigures.jump_count !== undefined ? state.lastFigures.jump_count + " jumps, " : ""}see History.`);
+    const n = state.lastFigures ? state.lastFigures.jump_count : undefined;
+    say(`Session ${id} stopped${typeof n === "number" ? ` after ${n} jump${n === 1 ? "" : "s"}` : ""}: see History.`);
   });
 });
 
