@@ -32,9 +32,11 @@ def _rays(camera: CameraModel) -> np.ndarray:
 def render(contacts=(), *, camera: CameraModel = CAMERA, mat_distance: float = MAT_DISTANCE,
            contact_size: float = 100.0, lit: float = 200.0, gradient: float = 0.0,
            noise: float = 0.0, blur: float = 1.2, seed: int = 0, rotvec=(0.0, 0.0, 0.0),
-           offset=(0.0, 0.0), shadow_level: float = 0.12, hover=()) -> np.ndarray:
+           offset=(0.0, 0.0), shadow_level: float = 0.12, hover=(), soles=()) -> np.ndarray:
     """A (H, W, 3) uint8 BGR frame. ``contacts``: (X, Y, Z) of flat round contacts of diameter
-    ``contact_size``; ``hover``: (X, Y, radius, darkness) soft lighter shadows on the mat."""
+    ``contact_size``; ``hover``: (X, Y, radius, darkness) soft lighter shadows on the mat;
+    ``soles``: (X, Y, Z, length, width, heading_rad) flat egg-shaped soles (see `sole_inside`)
+    whose shape origin (not centroid) is at X, Y."""
     rays = _rays(camera) @ rotation_matrix(rotvec).T  # camera rays in the mat frame
     rz = np.where(rays[..., 2] > 1e-6, rays[..., 2], np.nan)
     with np.errstate(invalid="ignore"):
@@ -51,6 +53,14 @@ def render(contacts=(), *, camera: CameraModel = CAMERA, mat_distance: float = M
             px = rays[..., 0] / rz * h + offset[0]
             py = rays[..., 1] / rz * h + offset[1]
             inside = np.hypot(px - x, py - y) < contact_size / 2
+        shade = np.where(inside & on_mat, shade * shadow_level, shade)
+    for x, y, z, length, width, heading in soles:
+        h = mat_distance - z
+        with np.errstate(invalid="ignore"):
+            px = rays[..., 0] / rz * h + offset[0] - x
+            py = rays[..., 1] / rz * h + offset[1] - y
+        c, s_ = np.cos(heading), np.sin(heading)
+        inside = sole_inside(px * c + py * s_, -px * s_ + py * c, length, width)
         shade = np.where(inside & on_mat, shade * shadow_level, shade)
     red = np.where(on_mat, light * shade, 25.0)
     img = np.zeros(rays.shape[:2] + (3,), np.float64)
@@ -97,3 +107,20 @@ def board_view(center_dir_deg: tuple[float, float], distance: float, tilt=(0.0, 
     img = cv2.GaussianBlur(img, (0, 0), 0.8)
     img += np.random.default_rng(seed).normal(0, noise, img.shape)
     return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+def sole_inside(u: np.ndarray, v: np.ndarray, length: float, width: float) -> np.ndarray:
+    """An egg-shaped sole, ``length`` along u (heel at -length/2), wider toward the toe."""
+    a = length / 2
+    with np.errstate(invalid="ignore"):
+        half_width = (width / 2) * (0.8 + 0.35 * (u / a)) * np.sqrt(np.clip(1 - (u / a) ** 2, 0, 1))
+        return (np.abs(u) < a) & (np.abs(v) < half_width)
+
+
+def sole_centroid(length: float, width: float, heading: float) -> tuple[float, float]:
+    """Offset of the sole's area centroid from its shape origin (mm, mat frame)."""
+    g = np.linspace(-length / 2, length / 2, 801)
+    u, v = np.meshgrid(g, g)
+    inside = sole_inside(u, v, length, width)
+    cu = float(u[inside].mean())
+    return cu * np.cos(heading), cu * np.sin(heading)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from est_scenes import CAMERA, MAT_DISTANCE, render
+from est_scenes import CAMERA, MAT_DISTANCE, render, sole_centroid
 
 from estimator.contact import FrameEstimate
 from estimator.correction import Correction
@@ -100,3 +100,17 @@ def test_bad_frames_are_value_errors():
         est.process(np.zeros((480, 640, 3), np.float32))
     with pytest.raises(ValueError, match="positive"):
         est.with_contact_size(float("nan"))
+
+
+@pytest.mark.parametrize("sole", [(60.0, -40.0, 35.0, 260.0, 100.0, 0.4), (-150.0, 120.0, 70.0, 240.0, 90.0, 2.0)])
+def test_a_foot_sole_is_located_at_its_centroid_and_depth_by_its_length(sole):
+    x, y, z, length, width, heading = sole
+    frame = render([], soles=[sole], noise=1.5, gradient=0.2)
+    est = Estimator(CAMERA, Correction.nominal("default", MAT_DISTANCE, 100.0)).with_contact_size(length)
+    contacts = est.process(frame).contacts
+    assert len(contacts) == 1
+    dx, dy = sole_centroid(length, width, heading)
+    c = contacts[0]
+    assert np.hypot(c.x_mm - (x + dx), c.y_mm - (y + dy)) < 2.0
+    assert abs(c.z_mm - z) < 2.5
+    assert c.ellipse.major > 2.0 * c.ellipse.minor
