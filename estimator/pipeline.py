@@ -144,7 +144,9 @@ class Estimator:
         xyz = self.locate_all(ms)
         contacts = []
         for m, p in zip(ms, xyz, strict=True):
-            if not np.all(np.isfinite(p)):
+            # Failed geometry, or a contact at or below the lens (e.g. the paper's whole-image
+            # threshold splitting a frame of sensor noise): no foot can be there.
+            if not np.all(np.isfinite(p)) or p[2] >= self.correction.mat_distance_mm:
                 continue
             contacts.append(Contact(float(p[0]), float(p[1]), max(float(p[2]), 0.0), m.area_px,
                                     m.confidence, m.ellipse))
