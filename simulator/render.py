@@ -235,7 +235,15 @@ class Renderer:
         hh = self._newton(0.5 * (lo + hi), self.txh, self.tyh, field, self.half_iterations, lo, hi)
         up = cv2.resize(hh, (bw, bh), interpolation=cv2.INTER_LINEAR)
         # Full resolution: stay on the root found at half resolution (a few mm bracket) ...
-        h = self._newton(up, self.tx, self.ty, field, self.full_iterations, up - np.float32(4.0), up + np.float32(4.0))
+        h = up
+        scale = np.float32(1.0 / COARSE_MM)
+        off = np.float32(self.half / COARSE_MM - 0.5)
+        for _ in range(self.full_iterations):
+            x, y = self._xy(h, self.tx, self.ty)
+            s = cv2.remap(field, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            f = h - np.float32(self.D) + s[..., 0]
+            df = np.float32(1.0) + self.tx * s[..., 1] + self.ty * s[..., 2]
+            h = h - np.clip(f / np.maximum(df, np.float32(0.05)), np.float32(-4.0), np.float32(4.0))
         # ... except along silhouettes (a steep wall hiding fabric behind it), where upsampling
         # blends two surfaces and Newton has to travel: march those pixels again at full resolution.
         band = (np.abs(h - up) > np.float32(1.5)).astype(np.uint8)
@@ -247,7 +255,7 @@ class Renderer:
             pad = (-n) % cols
             tx1 = np.concatenate([self.tx[idx], np.zeros(pad, np.float32)]).reshape(-1, cols)
             ty1 = np.concatenate([self.ty[idx], np.zeros(pad, np.float32)]).reshape(-1, cols)
-            lo1, hi1 = self._first_crossing(tx1, ty1, w, deepest, 2 * self.march_steps)
+            lo1, hi1 = self._first_crossing(tx1, ty1, w, deepest, self.march_steps)
             h[idx] = self._newton(0.5 * (lo1 + hi1), tx1, ty1, field, self.half_iterations + 1, lo1, hi1).ravel()[:n]
             self.last_fold_pixels = n
         h = np.clip(h, np.float32(self.D - self.scene.trampoline.max_depth_mm), np.float32(self.D))
