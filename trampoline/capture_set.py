@@ -13,7 +13,6 @@ Opening a set checks its structure and truth at once; frames are decoded (and ch
 from __future__ import annotations
 
 import csv
-import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,9 +22,10 @@ import numpy as np
 from trampoline.errors import InputError
 from trampoline.image_file import read_png, write_png
 from trampoline.json_file import positive_number, read_json_object, write_json_atomic
+from trampoline.xyz_csv import XYZ_COLUMNS, read_xyz_csv
 
 FRAME_SIZE = (640, 480)  # (width, height) of every frame of the contract
-TRUTH_COLUMNS = ("frame", "x_mm", "y_mm", "z_mm")
+TRUTH_COLUMNS = XYZ_COLUMNS
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,69 +107,9 @@ class FrameSequence(Sequence[np.ndarray]):
             yield self._capture.read_frame(frame)
 
 
-def _parse_float(text: str, where: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(f"{where} is not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise InputError(f"{where} is not a finite number: {text!r}")
-    return value
-
-
 def read_truth_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Parse truth.csv into ((M,) int frames, (M, 3) float xyz with NaN rows for "no contact")."""
-    try:
-        handle = path.open(newline="", encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file (a capture set needs truth.csv)") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    frames: list[int] = []
-    xyz: list[tuple[float, float, float]] = []
-    with handle:
-        try:
-            reader = csv.reader(handle)
-            header = next(reader, None)
-            if header is None:
-                raise InputError(f"{path}: empty file, expected the header {','.join(TRUTH_COLUMNS)}")
-            header = [h.strip() for h in header]
-            missing = [c for c in TRUTH_COLUMNS if c not in header]
-            if missing:
-                raise InputError(
-                    f"{path}: missing column {', '.join(repr(m) for m in missing)} "
-                    f"(header is {','.join(header)!r}, expected {','.join(TRUTH_COLUMNS)})"
-                )
-            cols = [header.index(c) for c in TRUTH_COLUMNS]
-            for row in reader:
-                line = reader.line_num
-                if not row or all(not c.strip() for c in row):
-                    continue
-                if len(row) < len(header):
-                    raise InputError(f"{path}: line {line} has {len(row)} fields, the header has {len(header)}")
-                cells = [row[c].strip() for c in cols]
-                try:
-                    frame = int(cells[0])
-                except ValueError:
-                    raise InputError(f"{path}: line {line}: frame is not an integer: {cells[0]!r}") from None
-                if frame < 0:
-                    raise InputError(f"{path}: line {line}: frame is negative: {frame}")
-                empty = [not c for c in cells[1:]]
-                if all(empty):
-                    point = (math.nan, math.nan, math.nan)
-                elif any(empty):
-                    raise InputError(f"{path}: line {line}: x_mm, y_mm, z_mm must be all given or all empty")
-                else:
-                    point = tuple(
-                        _parse_float(c, f"{path}: line {line}: {n}") for c, n in zip(cells[1:], TRUTH_COLUMNS[1:])
-                    )
-                frames.append(frame)
-                xyz.append(point)  # type: ignore[arg-type]
-        except UnicodeDecodeError:
-            raise InputError(f"{path}: not a UTF-8 text file") from None
-        except csv.Error as exc:
-            raise InputError(f"{path}: malformed CSV ({exc})") from None
-    return np.asarray(frames, dtype=np.int64), np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+    return read_xyz_csv(path, leading=False, missing_hint=" (a capture set needs truth.csv)")
 
 
 def read_scene(path: Path) -> Scene:
