@@ -90,3 +90,37 @@ def test_noise_free_sessions_count_every_jump_at_its_frame(seed, steps):
 def test_nominal_noise_keeps_the_invariants(seed, steps):
     stream = build(seed, steps, Noise())
     check_invariants([f for _, _, f in stream.frames])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(0.05, 3.0), st.floats(0.1, 0.8), st.floats(-300, 300), st.floats(-300, 300)), max_size=40),
+    st.floats(20, 200),
+)
+def test_session_figures_grow_with_time_and_ignore_translation(steps, weight):
+    from analytics import Landing
+    from analytics.landings import jump_height_mm
+
+    def session(dx):
+        tr = SessionTracker(weight, target_bpm=100, start_t_s=0.0)
+        t = 0.0
+        for i, (gap, flight, x, y) in enumerate(steps, 1):
+            t += gap
+            h = jump_height_mm(flight)
+            tr.add(Landing(t, int(t * 90), x + dx, y, 80.0, 2, (1, 2), 0.25, flight, h, h / 250, i, ("left", "right")))
+        return tr, t
+
+    tr, end = session(0.0)
+    moved, _ = session(500.0)
+    prev = None
+    for now in (0.0, end / 3, end / 2, end, end + 10):
+        f = tr.figures(now)
+        assert f.jump_count == sum(1 for _ in tr.landings if _.t_s <= now)
+        if prev is not None:
+            assert f.jump_count >= prev.jump_count and f.energy_kcal >= prev.energy_kcal - 1e-9
+        assert f.intensity_met >= AnalyticsSettings().rest_met - 1e-9
+        g = moved.figures(now)
+        for name in ("ellipse95_major_mm", "ellipse95_minor_mm", "interval_cv_pct", "energy_kcal"):
+            a, b = getattr(f, name), getattr(g, name)
+            assert (a is None) == (b is None) and (a is None or abs(a - b) <= 1e-6 * max(1.0, abs(a)))
+        prev = f
