@@ -104,7 +104,7 @@ def test_calibration_upload_is_validated_and_applied(serve, tmp_path):
     nan = json.dumps(camera).replace(str(camera["fx"]), "NaN", 1)
     assert httpx.put(server.http + "/api/calibration/camera", content=nan).status_code == 422
     assert httpx.put(server.http + "/api/calibration/%2E%2E%2Ftoken", content="{}").status_code in (404, 405)
-    assert httpx.put(server.http + "/api/calibration/lens", content="{}").status_code == 404
+    assert httpx.put(server.http + "/api/calibration/lens", content="{}").status_code == 422
     assert not (tmp_path / "data" / "calibration").exists()
     r = httpx.post(server.http + "/api/calibration/correction/validate", content=json.dumps(correction))
     assert r.status_code == 200 and r.json()["valid"] is True
