@@ -159,6 +159,30 @@ def other_camera(scene: SceneParams) -> SceneParams:
     return replace(scene, lens=lens, mount=mount)
 
 
+def random_scene(seed: int, base: SceneParams | None = None) -> SceneParams:
+    """A plausible other installation, drawn from ``seed``: lighting (direction, strength,
+    colour, brightness), fabric shade, sensor noise, a lens unit within manufacturing spread,
+    its mounting error, the mat's height and stiffness, the jumper's foot and weight. For checks
+    that nothing is tuned to the default scene."""
+    import numpy as np
+
+    base = base or SceneParams()
+    rng = np.random.default_rng([seed, 77])
+    u = lambda lo, hi: float(rng.uniform(lo, hi))  # noqa: E731
+    lens = replace(base.lens, fx=base.lens.fx * u(0.96, 1.04), cx=base.lens.cx + u(-6, 6), cy=base.lens.cy + u(-5, 5), k1=base.lens.k1 + u(-0.01, 0.01), k2=base.lens.k2 + u(-0.003, 0.003))
+    lens = replace(lens, fy=lens.fx * u(0.997, 1.003))
+    mount = MountParams(offset_mm=(u(-3, 3), u(-3, 3), u(-2, 2)), tilt_deg=u(0, 2.5), tilt_azimuth_deg=u(-180, 180), yaw_deg=u(-5, 5))
+    tramp = replace(base.trampoline, mat_distance_mm=base.trampoline.mat_distance_mm + u(-8, 8), centre_stiffness_n_per_mm=base.trampoline.centre_stiffness_n_per_mm * u(0.8, 1.25))
+    bright = u(0.65, 1.15)
+    red = u(170, 225)
+    light = replace(base.light, variant="other" if rng.uniform() < 0.4 else "default", gradient_azimuth_deg=u(-180, 180), gradient_strength=u(0.1, 0.5), room_brightness=bright, warmth=u(0, 1), mat_bgr=(red * u(0.17, 0.26), red * u(0.2, 0.3), red), contact_transmission=u(0.08, 0.2), body_shadow_strength=u(0.08, 0.25))
+    noise = 1.0 / bright
+    sensor = replace(base.sensor, read_noise_dn=base.sensor.read_noise_dn * noise * u(0.8, 1.3), shot_noise_gain=base.sensor.shot_noise_gain * noise, exposure_jitter=u(0.005, 0.025), blur_sigma_px=u(0.55, 1.0))
+    length = u(225, 300)
+    feet = replace(base.feet, foot_length_mm=length, width_ratio=u(0.35, 0.41), mass_kg=u(45, 110), stance_mm=u(170, 260))
+    return replace(base, lens=lens, mount=mount, trampoline=tramp, light=light, sensor=sensor, feet=feet, scene_seed=int(seed))
+
+
 def _coerce(value: Any, current: Any, where: str) -> Any:
     if dataclasses.is_dataclass(current):
         if not isinstance(value, Mapping):

@@ -36,3 +36,15 @@ def test_robot_jig_other_lighting_differs_and_is_deterministic():
     assert np.array_equal(a.image, b.image) and a.actual == b.actual
     assert a.commanded == (100.0, 50.0, 30.0) and max(abs(p - q) for p, q in zip(a.actual, a.commanded)) < 1.0
     assert np.abs(a.image.astype(int) - c.image.astype(int)).mean() > 5
+
+
+def test_random_scenes_are_seeded_plausible_and_render():
+    from simulator.scene import random_scene
+
+    a, b, c = random_scene(3), random_scene(3), random_scene(4)
+    assert a == b and a != c
+    for sc in (a, c):
+        assert 240 < sc.trampoline.mat_distance_mm < 270 and 0.35 <= sc.feet.width_ratio <= 0.41
+        assert sc.light.mat_bgr[2] > 2.5 * max(sc.light.mat_bgr[:2])  # still a red fabric
+    f = SimulatedTrampoline(seed=1, scene=a).next_frame()
+    assert f.image.shape == (480, 640, 3) and f.image.std() > 10

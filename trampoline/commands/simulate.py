@@ -5,8 +5,9 @@
                                                                  robot-jig capture set
   trampoline simulate session OUT --duration S [--lossless]     jump session (video + truth CSVs)
 
-Every kind takes --seed (same seed, same bytes) and --scene FILE (a JSON/TOML override of the
-scene parameters, e.g. ``[trampoline] mat_distance_mm = 260``), and --other-lighting.
+Every kind takes --seed (same seed, same bytes), --scene FILE (a JSON/TOML override of the scene
+parameters, e.g. ``[trampoline] mat_distance_mm = 260``), --other-lighting, --other-camera and
+--random-scene SEED (a random plausible installation; applied first, then --scene on top).
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         sp.add_argument("--scene", help="JSON or TOML file overriding scene parameters (see docs/simulator.md)")
         sp.add_argument("--scene-seed", type=int, help="seed of the room layout, fabric texture and light field")
         sp.add_argument("--other-lighting", action="store_true", help="warm evening lamps instead of daylight")
+        sp.add_argument("--other-camera", action="store_true", help="another lens unit and mounting error")
+        sp.add_argument("--random-scene", type=int, metavar="SEED", help="a random plausible installation (light, lens, mat, jumper) drawn from SEED")
         sp.set_defaults(func=run)
 
     b = kinds.add_parser("boards", help="checkerboard views for camera calibration")
@@ -52,16 +55,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from simulator.scene import SceneParams, load_scene_file, other_lighting
+    from simulator.scene import SceneParams, load_scene_file, other_camera, other_lighting, random_scene
     from simulator.writers import grid_positions, parse_positions, write_board_set, write_capture_set, write_session
 
-    scene = SceneParams()
+    scene = SceneParams() if args.random_scene is None else random_scene(args.random_scene)
     if args.scene:
         path = Path(args.scene)
         if not path.is_file():
             raise InputError(f"{path}: no such scene file")
         try:
-            scene = load_scene_file(path)
+            scene = load_scene_file(path, scene)
         except (ValueError, OSError) as exc:
             raise InputError(f"{path}: {exc}") from None
     if args.scene_seed is not None:
@@ -70,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
         scene = replace(scene, scene_seed=args.scene_seed)
     if args.other_lighting:
         scene = other_lighting(scene)
+    if args.other_camera:
+        scene = other_camera(scene)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
