@@ -14,7 +14,8 @@ import tempfile
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, Path, Request
+from fastapi import APIRouter, Depends, Request
+from fastapi import Path as PathParam
 from fastapi.responses import JSONResponse, PlainTextResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -51,7 +52,15 @@ RuntimeDep = Annotated[Runtime, Depends(runtime)]
 
 
 def require_token(request: Request) -> None:
-    """Off-host, a state-changing request must carry the bearer token."""
+    """Off-host, a state-changing request must carry the bearer token; from any host, a browser's
+    request from another site's page is refused (CORS alone lets a form POST through)."""
+    origin = request.headers.get("origin")
+    if origin is not None:
+        from server.app import allowed_origins
+
+        same_site = origin.partition("://")[2] == request.headers.get("host")
+        if not same_site and origin not in allowed_origins(runtime(request).settings):
+            raise ApiError(403, "forbidden", f"a page from {origin} may not change this trampoline's state")
     token = runtime(request).token
     if token is None:
         return
@@ -145,6 +154,7 @@ class CsvResponse(PlainTextResponse):
 _ERRORS = {
     400: "the body is not valid JSON",
     401: "the bearer token is missing or wrong (server reachable off-host)",
+    403: "a page from another site may not change state",
     404: "no such session, calibration kind or file",
     409: "a session is already open",
     413: "body too large",
@@ -156,8 +166,8 @@ router = APIRouter(
     prefix="/api", responses={code: {"model": ErrorOut, "description": text} for code, text in _ERRORS.items()}
 )
 # SQLite integers are 64-bit: a larger id is no session, not an overflow.
-SessionId = Annotated[int, Path(ge=-(2**63), le=2**63 - 1)]
-Kind = Annotated[Literal["camera", "correction"], Path(description="which calibration file")]
+SessionId = Annotated[int, PathParam(ge=-(2**63), le=2**63 - 1)]
+Kind = Annotated[Literal["camera", "correction"], PathParam(description="which calibration file")]
 
 
 def _session_out(rt: Runtime, record: SessionRecord, with_figures: bool = True) -> SessionOut:
