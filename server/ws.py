@@ -33,7 +33,6 @@ log = logging.getLogger("trampoline.server")
 
 CLOSE_TOO_SLOW = 4008
 CLOSE_MESSAGE_TOO_BIG = 1009
-CLOSE_GOING_AWAY = 1001
 # Errors a client may cause in a row before it is closed as broken (each answered first).
 MAX_CONSECUTIVE_ERRORS = 100
 

@@ -261,10 +261,13 @@ def test_set_rate_limits_contacts(serve):
             await recv_until(ws, lambda m: m["type"] == "contacts")
             loop = asyncio.get_running_loop()
             t0, n = loop.time(), 0
+            others = set()
             while loop.time() - t0 < 2.0:
                 m = await recv_json(ws)
-                assert m["type"] in ("contacts", "landing")
                 n += m["type"] == "contacts"
+                if loop.time() - t0 > 0.5:  # what was queued before the unsubscribe has gone by
+                    others |= {m["type"]} - {"contacts", "landing"}
+            assert not others, others
             return n
 
     n = asyncio.run(client())
