@@ -121,13 +121,18 @@ class Jumper:
 
     def _extend(self) -> None:
         """Append one activity (and the transitions into and out of it)."""
-        r = self.rng.uniform()
+        pp = self.scene.program
+        weights = np.array([pp.jump_weight, pp.hop_weight, pp.walk_weight, pp.stand_weight], dtype=float)
+        if not (np.all(weights >= 0) and weights.sum() > 0):
+            raise ValueError(f"program weights must be >= 0 and not all 0, got {weights.tolist()}")
+        r = self.rng.uniform() * weights.sum()
+        edges = np.cumsum(weights)
         t = self.end
-        if r < 0.55:
+        if r < edges[0]:
             self._jump_set(t, hop=False)
-        elif r < 0.67:
+        elif r < edges[1]:
             self._jump_set(t, hop=True)
-        elif r < 0.82:
+        elif r < edges[2]:
             self._walk(t)
         else:
             self._append_stand(t, float(self.rng.uniform(1.0, 3.5)))
@@ -136,8 +141,10 @@ class Jumper:
 
     def _jump_set(self, t: float, hop: bool) -> None:
         rng = self.rng
-        n = int(rng.integers(3, 9) if hop else rng.integers(6, 26))
-        mean_flight = float(rng.uniform(0.12, 0.22) if hop else rng.uniform(0.14, 0.42))
+        pp = self.scene.program
+        lo, hi = pp.hops_per_set if hop else pp.jumps_per_set
+        n = int(rng.integers(lo, hi + 1))
+        mean_flight = float(rng.uniform(*(pp.hop_flight_s if hop else pp.flight_s)))
         stance = self.scene.feet.stance_mm
         hop_side = int(rng.integers(2))
         drift_dir = float(rng.uniform(-math.pi, math.pi))
@@ -183,7 +190,7 @@ class Jumper:
             # Two feet rarely touch in the same millisecond; now and then clearly one first.
             if hop:
                 stagger = (0.0, 0.0)
-            elif rng.uniform() < 0.1:
+            elif rng.uniform() < pp.staggered_landing_share:
                 stagger = (float(rng.uniform(0.03, 0.06)), float(rng.normal(0, 0.006)))
             else:
                 stagger = (abs(float(rng.normal(0, 0.008))), abs(float(rng.normal(0, 0.006))))
@@ -206,7 +213,7 @@ class Jumper:
     def _walk(self, t: float) -> None:
         rng = self.rng
         stance = self.scene.feet.stance_mm
-        steps = int(rng.integers(4, 12))
+        steps = int(rng.integers(self.scene.program.steps_per_walk[0], self.scene.program.steps_per_walk[1] + 1))
         direction = float(rng.uniform(-math.pi, math.pi))
         # Turn to face the way we walk: the first steps turn the feet.
         self.heading = direction

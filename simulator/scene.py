@@ -117,6 +117,23 @@ class FootParams:
 
 
 @dataclass(frozen=True)
+class ProgramParams:
+    """What the simulated jumper does: relative weights of the activities picked one after the
+    other, and their ranges. Flight times give the jump heights (h = g t^2 / 8)."""
+
+    jump_weight: float = 0.55  # a set of two-foot bounces
+    hop_weight: float = 0.12  # a set of one-foot hops
+    walk_weight: float = 0.15  # steps across the mat
+    stand_weight: float = 0.18  # a pause standing
+    jumps_per_set: tuple[int, int] = (6, 25)
+    hops_per_set: tuple[int, int] = (3, 8)
+    flight_s: tuple[float, float] = (0.14, 0.42)  # mean flight of a set (each jump varies +-15%)
+    hop_flight_s: tuple[float, float] = (0.12, 0.22)
+    steps_per_walk: tuple[int, int] = (4, 11)
+    staggered_landing_share: float = 0.1  # landings with one foot down 30-60 ms before the other
+
+
+@dataclass(frozen=True)
 class SceneParams:
     """Everything the renderer and the jumper need. ``scene_seed`` fixes the room, the fabric
     texture and the lighting layout (not the per-frame noise, which has its own seed)."""
@@ -127,6 +144,7 @@ class SceneParams:
     light: LightParams = field(default_factory=LightParams)
     sensor: SensorParams = field(default_factory=SensorParams)
     feet: FootParams = field(default_factory=FootParams)
+    program: ProgramParams = field(default_factory=ProgramParams)
     scene_seed: int = 0
 
     def to_dict(self) -> dict[str, Any]:

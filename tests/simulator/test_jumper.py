@@ -98,3 +98,21 @@ def test_standing_depth_matches_the_stated_stiffness():
     # Two feet share the weight: each sinks less than one foot carrying it all would.
     one_foot = scene.feet.mass_kg * 9.81 / scene.trampoline.centre_stiffness_n_per_mm
     assert 0.35 * one_foot < np.mean([f.depth_mm for f in feet]) < one_foot
+
+
+def test_program_weights_choose_the_activities():
+    from simulator.scene import scene_from_mapping
+
+    only_jumps = scene_from_mapping({"program": {"hop_weight": 0, "walk_weight": 0, "stand_weight": 0}})
+    j = Jumper(only_jumps, seed=2)
+    kinds = {p.kind for p in j.phases_until(60.0)}
+    assert "walk" not in kinds and "hop" not in kinds and "jump" in kinds
+
+
+def test_scene_overrides_are_checked():
+    from simulator.scene import scene_from_mapping
+
+    assert scene_from_mapping({"trampoline": {"mat_distance_mm": 260}}).trampoline.mat_distance_mm == 260.0
+    for bad, word in (({"trampoline": {"mat_distance": 1}}, "mat_distance"), ({"feet": {"mass_kg": "heavy"}}, "mass_kg"), ({"light": {"variant": "disco"}}, "variant"), ({"program": {"flight_s": [0.2]}}, "flight_s")):
+        with pytest.raises(ValueError, match=word):
+            scene_from_mapping(bad)
