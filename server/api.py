@@ -102,6 +102,7 @@ class SessionOut(BaseModel):
     stopped_at: str | None
     state: Literal["open", "stopped"]
     stop_reason: str | None
+    duration_s: float | None = None  # on the session's own clock, once stopped
     landing_count: int
     figures: dict[str, Any] | None = None
 

@@ -235,6 +235,8 @@ class FrameProcessor:
         self._last_figures_t: float = float("-inf")
         self.session_time_s: float | None = None  # the open session's clock at the last frame
         self._last_t_s = 0.0  # the source's time of the last frame
+        self._last_index: int | None = None
+        self.source_restarts = 0
         self._recent_t: deque[tuple[int, float]] = deque(maxlen=64)  # (frame, t_s) for landings
 
     def set_session(self, record: SessionRecord | None) -> SessionRequest:
@@ -305,6 +307,15 @@ class FrameProcessor:
         self._foot_size_mm = record.foot_size_mm if record is not None else self.default_foot_size_mm
         self._estimator_base = None  # rebuilt below for this foot size
 
+    def _restart(self, frame: Frame) -> None:
+        # The source began again (a reconnected camera, a reopened simulator): its frame count and
+        # clock restart. The session clock goes on from where it was; feet are tracked afresh.
+        assert self._t0_s is not None
+        previous = self._last_t_s - self._t0_s
+        self._t0_s = frame.t_s - (previous + 1.0 / self.fps)
+        self._analyzer = self.analyzer_factory() if self.analyzer_factory else None
+        self.source_restarts += 1
+
     def _current_estimator(self) -> FrameEstimator | None:
         base = self.base_estimator
         if base is not self._estimator_base:
@@ -318,7 +329,10 @@ class FrameProcessor:
         request = self._request
         if request is not self._active:
             self._begin(request, frame.t_s)
+        elif self._last_index is not None and (frame.index <= self._last_index or frame.t_s <= self._last_t_s):
+            self._restart(frame)
         assert self._t0_s is not None
+        self._last_index = frame.index
         t_s = frame.t_s - self._t0_s
         self._last_t_s = frame.t_s
         self._recent_t.append((frame.index, t_s))

@@ -78,6 +78,7 @@ class ContactStreamSource:
         fail_first: int = 0,
         fail_after: int | None = None,
         bad_frame_at: int | None = None,
+        restart_on_open: bool = False,
     ) -> None:
         self.frames = frames
         self.fps = fps
@@ -86,6 +87,7 @@ class ContactStreamSource:
         self.fail_first = fail_first
         self.fail_after = fail_after
         self.bad_frame_at = bad_frame_at
+        self.restart_on_open = restart_on_open  # a reopened device counts frames from 0 again
         self.opens = 0
         self._pos = 0
         self._next = 0.0
@@ -94,6 +96,8 @@ class ContactStreamSource:
         self.opens += 1
         if self.opens <= self.fail_first:
             raise SourceError(f"synthetic: not plugged in (attempt {self.opens})")
+        if self.restart_on_open:
+            self._pos = 0
 
     def read(self) -> Frame | None:
         if self.gate is not None:

@@ -121,6 +121,23 @@ def test_failing_source_is_retried_and_recovers(serve):
     assert httpx.get(server.http + "/api/health").status_code == 200
 
 
+def test_a_source_that_restarts_its_frame_count_keeps_the_session_going(serve):
+    stream, frames, by_frame = jump_stream(4)
+    gate = threading.Event()
+    source = ContactStreamSource(frames, rate_hz=400, gate=gate, fail_after=150, restart_on_open=True)
+    server = serve(source=source, estimator=StreamEstimator(by_frame))
+    session = httpx.post(server.http + "/api/sessions", json={"user": "Ada"}).json()
+    gate.set()
+    status = wait_for(lambda: (s := httpx.get(server.http + "/api/status").json())["source"]["state"] == "ended" and s,
+                      20, "the source to end")
+    assert status["failed_frames"] == 0 and status["source"]["retries"] == 1
+    stopped = httpx.post(f"{server.http}/api/sessions/{session['id']}/stop").json()
+    landings = httpx.get(f"{server.http}/api/sessions/{session['id']}/landings.json").json()["landings"]
+    times = [m["t_s"] for m in landings]
+    assert [m["index"] for m in landings] == list(range(1, len(landings) + 1)) and len(landings) >= 4
+    assert times == sorted(times) and stopped["duration_s"] > times[-1]  # one clock across the restart
+
+
 def test_failing_source_state_is_reported_while_retrying(serve):
     source = ContactStreamSource([], fail_first=10_000)
     server = serve(source=source, estimator=StreamEstimator({}))
