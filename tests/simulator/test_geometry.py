@@ -98,3 +98,18 @@ def test_deflected_mat_is_fixed_at_the_rim_and_flat_under_the_jig():
     # A membrane, not a plane moving down: halfway to the rim it is much shallower.
     mid = m.deflection(np.array([300.0], np.float32), np.array([-50.0], np.float32), [jig])
     assert 5.0 < mid[0] < 40.0
+
+
+@pytest.mark.parametrize("x, y, z", [(0.0, 0.0, 0.0), (0.0, 0.0, 90.0), (200.0, 0.0, 60.0), (-150.0, 250.0, 30.0)])
+def test_jig_shadow_size_follows_its_depth(renderer, x, y, z):
+    """The depth cue: the dark disk's area is the area of the jig's outline projected from depth z."""
+    jig = Sole("disk", 100.0, 100.0)
+    empty = renderer.render(View(), 1.0, np.random.default_rng(7)).astype(float)
+    marked = renderer.render(View((Load(x, y, z, jig),)), 1.0, np.random.default_rng(7)).astype(float)
+    d = np.clip((empty - marked).sum(axis=2), 0, None)
+    area = float((d > 0.5 * np.percentile(d[d > 0], 99)).sum())
+    t = np.linspace(0, 2 * np.pi, 512, endpoint=False)
+    rim = np.stack([x + 50 * np.cos(t), y + 50 * np.sin(t), np.full_like(t, z)], axis=1)
+    px = renderer.camera.project_world(rim, renderer.D)
+    want = 0.5 * abs(np.sum(px[:, 0] * np.roll(px[:, 1], -1) - np.roll(px[:, 0], -1) * px[:, 1]))
+    assert area == pytest.approx(want, rel=0.02), (area, want)
