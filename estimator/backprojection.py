@@ -17,6 +17,7 @@ from 0.6 to 0.9) the length blends from one to the other.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -122,10 +123,11 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
     """The same measures with OpenCV per outline (``cv2.moments`` of the polygon,
     ``cv2.fitEllipseDirect``): the per-frame path."""
     n = starts.size
-    ends = np.append(starts[1:], pts.shape[0])
+    ends = list(starts[1:]) + [pts.shape[0]]
     centre = np.zeros((n, 2))
-    extent, major, minor, axis = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    length, axis = np.zeros(n), np.zeros(n)
     ok = np.zeros(n, bool)
+    lo, hi = ROUND_ASPECT
     for i in range(n):
         seg = pts[starts[i] : ends[i]]
         if seg.shape[0] < 5:
@@ -135,17 +137,19 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
         scale = 1000.0 / max(float(np.abs(q).max()), 1e-12)
         q32 = (q * scale).astype(np.float32)
         m = cv2.moments(q32)
-        (ex, ey), (a, b), _ = cv2.fitEllipseDirect(q32)
-        if abs(m["m00"]) < 1e-9 or not (np.isfinite(a) and np.isfinite(b) and a > 0 and b > 0):
+        (_, _), (a, b), _ = cv2.fitEllipseDirect(q32)
+        if abs(m["m00"]) < 1e-9 or not (math.isfinite(a) and math.isfinite(b) and a > 0 and b > 0):
             continue
-        ang = 0.5 * np.arctan2(2.0 * m["mu11"], m["mu20"] - m["mu02"])
-        proj = q[:, 0] * np.cos(ang) + q[:, 1] * np.sin(ang)
-        centre[i] = mean + np.array([m["m10"], m["m01"]]) / (m["m00"] * scale)
-        extent[i] = proj.max() - proj.min()
-        major[i], minor[i] = max(a, b) / scale, min(a, b) / scale
+        ang = 0.5 * math.atan2(2.0 * m["mu11"], m["mu20"] - m["mu02"])
+        proj = q @ np.array([math.cos(ang), math.sin(ang)])
+        extent = float(proj.max() - proj.min())
+        major, minor = max(a, b) / scale, min(a, b) / scale
+        w = min(max((minor / major - lo) / (hi - lo), 0.0), 1.0)
+        centre[i, 0] = mean[0] + m["m10"] / (m["m00"] * scale)
+        centre[i, 1] = mean[1] + m["m01"] / (m["m00"] * scale)
+        length[i] = w * major + (1.0 - w) * extent
         axis[i], ok[i] = ang, True
-    fits = EllipseFits(centre, major, minor, axis, np.full(n, np.nan), ok)
-    return OutlineShapes(centre, _blend_length(extent, fits), axis, ok)
+    return OutlineShapes(centre, length, axis, ok)
 
 
 def plane_shapes(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> OutlineShapes:
@@ -153,6 +157,8 @@ def plane_shapes(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> 
     z = 1 mat plane and measured: centroid, principal axis, length (module docstring)."""
     starts = np.asarray(starts, dtype=np.int64)
     pts, hit = plane_points(rays, rotation)
+    if starts.size == 1 and rays.shape[0] >= 5 and hit.all():
+        return _shapes_one_by_one(pts, starts)  # the usual per-frame case, kept lean
     counts = np.diff(np.append(starts, rays.shape[0]))
     if not hit.all():
         # Rays grazing the plane carry no geometry: leave them out.
@@ -186,13 +192,15 @@ def plane_shapes_of_points(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes
 
 
 def contacts_from_shapes(shapes: OutlineShapes, pose: MatPose) -> np.ndarray:
-    """``(F, 3)`` contact positions X, Y, Z (mm) from plane outline shapes under ``pose``."""
-    h = pose.contact_size_mm / np.where(shapes.length > 1e-12, shapes.length, np.nan)
+    """``(F, 3)`` contact positions X, Y, Z (mm) from plane outline shapes under ``pose``
+    (NaN rows where a shape could not be measured)."""
+    good = shapes.ok & (shapes.length > 1e-12)
+    h = pose.contact_size_mm / np.where(good, shapes.length, 1.0)
     out = np.empty((shapes.length.size, 3))
     out[:, 0] = shapes.centre[:, 0] * h + pose.offset_mm[0]
     out[:, 1] = shapes.centre[:, 1] * h + pose.offset_mm[1]
     out[:, 2] = pose.mat_distance_mm - h
-    out[~shapes.ok] = np.nan
+    out[~good] = np.nan
     return out
 
 

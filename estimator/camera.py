@@ -119,8 +119,7 @@ class CameraModel:
         rxy = np.hypot(p[:, 0], p[:, 1])
         theta = np.arctan2(rxy, p[:, 2])
         theta_d = self.distort_angle(theta)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            scale = np.where(rxy > 1e-12, theta_d / np.maximum(rxy, 1e-300), 0.0)
+        scale = theta_d / np.maximum(rxy, 1e-300)  # on the axis both are 0: scale 0
         out = np.empty((p.shape[0], 2))
         out[:, 0] = self.fx * p[:, 0] * scale + self.cx
         out[:, 1] = self.fy * p[:, 1] * scale + self.cy
@@ -134,8 +133,7 @@ class CameraModel:
         theta_d = np.hypot(mx, my)
         theta = self.undistort_angle(theta_d)
         s = np.sin(theta)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            scale = np.where(theta_d > 1e-12, s / np.maximum(theta_d, 1e-300), 1.0 / self.fx)
+        scale = s / np.maximum(theta_d, 1e-12)  # sin(theta) / theta_d -> 1 on the axis
         rays = np.empty((px.shape[0], 3))
         rays[:, 0] = mx * scale
         rays[:, 1] = my * scale
