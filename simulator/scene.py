@@ -103,7 +103,7 @@ class SensorParams:
     exposure_correlation: float = 0.9  # AR(1) coefficient frame to frame
     vignetting: float = 0.35  # relative fall-off at 90 degrees off axis (cos^4-like lens)
     blur_sigma_px: float = 0.75
-    noise_bank_frames: int = 3
+    noise_bank_frames: int = 6
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--positions", help='"x,y,z;x,y,z;..." in mm (default: a 100 mm grid within 300 mm at depths 0, 30, 60)')
     c.add_argument("--frames-per-position", type=int, default=10, help="frames at each position (default 10)")
     c.add_argument("--jig-mm", type=float, default=100.0, help="jig diameter (default 100)")
-    s = kinds.add_parser("session", help="a person jumping: video + frames.csv + landings.csv")
+    s = kinds.add_parser(
+        "session",
+        help="a person jumping: video + frames.csv + landings.csv",
+        description="A seeded jumper (jump sets, one-foot hops, pauses standing, walking, drifting) rendered to "
+        "OUT/session.avi (MJPG) or OUT/session.mkv (--lossless, FFV1), with OUT/frames.csv "
+        "(frame,t_s,foot,x_mm,y_mm,z_mm,in_contact,height_mm; one row per foot per frame, t_s = frame/fps), "
+        "OUT/landings.csv (frame,t_s,x_mm,y_mm,depth_mm,feet,sides,contact_start_frame,contact_end_frame,"
+        "contact_time_s,flight_time_s,jump_height_mm; a landing is the deepest frame of a contact phase that "
+        "follows a flight) and OUT/scene.json. See docs/simulator.md.",
+    )
     common(s)
     s.add_argument("--duration", type=float, required=True, help="seconds of session")
     s.add_argument("--fps", type=float, default=90.0, help="frame rate (default 90)")
