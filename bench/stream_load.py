@@ -81,7 +81,17 @@ def start_ours(source: str, data_dir: Path, hz: float, queue: int = 256) -> Serv
     # The default config, with the bench's queue and rate: copy the repo's file and append.
     base = (REPO / "config" / "trampoline.toml").read_text()
     merged = data_dir / "config.toml"
-    merged.write_text(_override_toml(base, {"server": {"client_queue": queue}, "source": {"fps": hz}}))
+    from server.settings import load_settings
+
+    # Relative paths in a --config file are taken from its folder: give the estimator's as absolute.
+    shipped = load_settings()
+    estimator = {
+        "camera_file": str(shipped.resolve_path(shipped.estimator.camera_file)),
+        "correction_file": str(shipped.resolve_path(shipped.estimator.correction_file)),
+    }
+    merged.write_text(
+        _override_toml(base, {"server": {"client_queue": queue}, "source": {"fps": hz}, "estimator": estimator})
+    )
     cmd += ["--config", str(merged)]
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     _wait_listening(port, proc)
