@@ -205,6 +205,8 @@ def load_settings(
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise SettingsError(f"{path}: cannot read configuration: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise SettingsError(f"{path}: not a UTF-8 text file") from None
     tree = parse_toml(text, name=str(path))
     base_dir = REPO_ROOT if path.resolve() == DEFAULT_CONFIG_FILE.resolve() else path.resolve().parent
     try:
