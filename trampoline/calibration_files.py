@@ -54,6 +54,41 @@ def _build(path: Path, factory, data: dict[str, Any]):
         raise InputError(f"{path}: {message}") from None
 
 
+# Far beyond any real lens or trampoline, well inside what the arithmetic survives: a file outside
+# them is corrupt or hostile (fx = 1e300 is finite, and turns every ray into NaN or a crash).
+MAX_IMAGE_SIDE_PX = 8192
+FOCAL_RANGE_PX = (1.0, 100_000.0)
+MAX_DISTORTION = 10.0
+MAX_MAT_DISTANCE_MM = 5000.0
+MAX_CONTACT_SIZE_MM = 2000.0
+MAX_COEFFICIENT = 1e6
+
+
+def _check_camera_range(path: Path, camera: CameraModel) -> None:
+    w, h = camera.image_size
+    if not (16 <= w <= MAX_IMAGE_SIDE_PX and 16 <= h <= MAX_IMAGE_SIDE_PX):
+        raise InputError(f"{path}: image_size {w}x{h} is outside 16..{MAX_IMAGE_SIDE_PX} pixels")
+    for name in ("fx", "fy"):
+        value = getattr(camera, name)
+        if not FOCAL_RANGE_PX[0] <= value <= FOCAL_RANGE_PX[1]:
+            raise InputError(f"{path}: {name} = {value} is outside {FOCAL_RANGE_PX[0]:g}..{FOCAL_RANGE_PX[1]:g}")
+    if not (0 <= camera.cx <= w and 0 <= camera.cy <= h):
+        raise InputError(f"{path}: principal point ({camera.cx}, {camera.cy}) is outside the {w}x{h} image")
+    for name in ("k1", "k2", "k3", "k4"):
+        if abs(getattr(camera, name)) > MAX_DISTORTION:
+            raise InputError(f"{path}: {name} = {getattr(camera, name)} is beyond +-{MAX_DISTORTION:g}")
+
+
+def _check_correction_range(path: Path, correction: Correction) -> None:
+    if correction.mat_distance_mm > MAX_MAT_DISTANCE_MM:
+        raise InputError(f"{path}: mat_distance_mm = {correction.mat_distance_mm} is beyond {MAX_MAT_DISTANCE_MM:g}")
+    if correction.contact_size_mm > MAX_CONTACT_SIZE_MM:
+        raise InputError(f"{path}: contact_size_mm = {correction.contact_size_mm} is beyond {MAX_CONTACT_SIZE_MM:g}")
+    for key, value in correction.coefficients.items():
+        if abs(value) > MAX_COEFFICIENT:
+            raise InputError(f"{path}: coefficient {key} = {value} is beyond +-{MAX_COEFFICIENT:g}")
+
+
 def camera_from_dict(data: dict[str, Any], path: Path | str = "camera") -> CameraModel:
     """A CameraModel from a parsed camera file (checks format, version, finiteness, fields)."""
     from estimator.camera import CameraModel
@@ -63,7 +98,9 @@ def camera_from_dict(data: dict[str, Any], path: Path | str = "camera") -> Camer
     bad = find_non_finite(data)
     if bad:
         raise InputError(f"{path}: non-finite number at {bad}")
-    return _build(path, CameraModel.from_dict, data)
+    camera = _build(path, CameraModel.from_dict, data)
+    _check_camera_range(path, camera)
+    return camera
 
 
 def correction_from_dict(data: dict[str, Any], path: Path | str = "correction") -> Correction:
@@ -75,7 +112,9 @@ def correction_from_dict(data: dict[str, Any], path: Path | str = "correction") 
     bad = find_non_finite(data)
     if bad:
         raise InputError(f"{path}: non-finite number at {bad}")
-    return _build(path, Correction.from_dict, data)
+    correction = _build(path, Correction.from_dict, data)
+    _check_correction_range(path, correction)
+    return correction
 
 
 def load_camera(path: Path | str) -> CameraModel:
