@@ -12,17 +12,27 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import importlib.util
 import json
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parent.parent))
+# bench/ holds scripts named like our packages (analytics.py, zenoh.py): keep it off the path
+# and load the shared helpers by file.
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+sys.path.insert(0, str(_HERE.parent))
+_spec = importlib.util.spec_from_file_location("stream_load", _HERE / "stream_load.py")
+stream_load = sys.modules["stream_load"] = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(stream_load)
 
 import httpx  # noqa: E402
-from stream_load import percentiles, run_clients, start_baseline, start_ours  # noqa: E402
+percentiles = stream_load.percentiles
+run_clients = stream_load.run_clients
+start_baseline = stream_load.start_baseline
+start_ours = stream_load.start_ours
 
 
 def measure(server, seconds: float) -> dict:

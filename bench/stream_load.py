@@ -24,7 +24,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
+# bench/ holds scripts named like our packages (analytics.py, zenoh.py): keep it off the path.
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+sys.path.insert(0, str(_HERE.parent))
+REPO = _HERE.parent
 CAPTURE = re.compile(rb'"capture_ns":(\d+)')
 
 
@@ -226,7 +230,6 @@ def percentiles(values: list[float]) -> dict[str, float | None]:
 
 
 if __name__ == "__main__" and len(sys.argv) == 4 and sys.argv[1] == "baseline":
-    sys.path.insert(0, str(REPO))
     try:
         asyncio.run(_baseline_main(int(sys.argv[2]), float(sys.argv[3])))
     except KeyboardInterrupt:
