@@ -44,6 +44,9 @@ class Landing:
     ``rsi`` = jump height (m) / contact time (s). None where not measured (the stream began inside
     that contact). ``jump_index`` counts landings from 1. ``foot_ids`` and ``sides`` name the feet
     (left first); ``left_depth_mm`` / ``right_depth_mm`` the peak depth under each known side.
+    ``peak_measured`` is False when the estimator lost the feet at the bottom: the time and frame
+    are then predicted from the bounce before (touchdown + half its contact time) and
+    ``depth_mm`` is the deepest measured, a lower bound.
     """
 
     t_s: float
@@ -63,6 +66,7 @@ class Landing:
     right_depth_mm: float | None = None
     touchdown_t_s: float | None = None
     emitted_frame: int | None = None
+    peak_measured: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return {k: _plain(v) for k, v in asdict(self).items()}

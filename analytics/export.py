@@ -25,6 +25,7 @@ LANDING_COLUMNS = (
     "right_depth_mm",
     "touchdown_t_s",
     "emitted_frame",
+    "peak_measured",
 )
 
 
@@ -56,4 +57,5 @@ def landing_row(landing: Landing, t_s: float) -> list[str]:
         _num(L.right_depth_mm, 1),
         _num(L.touchdown_t_s, 4),
         "" if L.emitted_frame is None else str(L.emitted_frame),
+        "1" if L.peak_measured else "0",
     ]

@@ -100,6 +100,7 @@ class LandingDetector:
         self._phase: _Phase | None = None
         self._last_contact: _Contact | None = None
         self._last_t: float | None = None
+        self._dt: float | None = None  # the latest frame period
         self._count = 0
         # foot id -> (depth, consecutive loaded frames, last loaded frame)
         self._runs: dict[int, tuple[float, int, int]] = {}
@@ -146,6 +147,8 @@ class LandingDetector:
             if t_s - phase.last_loaded_t > s.min_flight_s and phase.empty_s >= s.min_empty_s - 1e-9:
                 self._close(phase)
                 phase = self._phase = None
+        if self._last_t is not None:
+            self._dt = t_s - self._last_t
         self._last_t = t_s
         if phase is None or phase.emitted or not phase.samples:
             return ()
@@ -229,7 +232,11 @@ class LandingDetector:
         since = frame - peak.frame
         if since < 1:
             return None
-        if since < s.max_delay_frames:
+        blind = self._unseen_bottom(phase, peak)
+        if blind is not None:
+            if frame < blind[1] + 1:
+                return None  # the predicted bottom has not passed yet
+        elif since < s.max_delay_frames:
             # the turn is judged on complete frames only: a missing deep foot is no turn
             after = sum(1 for x in samples[phase.peak + 1 :] if x.complete)
             last = samples[-1]
@@ -259,15 +266,41 @@ class LandingDetector:
             return None
         phase.emitted = True
         self._count += 1
-        return self._landing(phase, prev, touchdown, flight, frame)
+        return self._landing(phase, prev, touchdown, flight, frame, blind)
 
-    def _landing(self, phase: _Phase, prev: _Contact, touchdown: float, flight: float, frame: int) -> Landing:
+    def _unseen_bottom(self, phase: _Phase, peak: _Sample) -> tuple[float, int] | None:
+        """(time, frame) of the bottom predicted from the bounce before, when the measured peak
+        came implausibly early: a spring-mass contact reaches its bottom half-way through, and
+        contact times change little from bounce to bounce, so a turn before ``min_peak_fraction``
+        of that half is the estimator losing the foot at depth, not the mat turning."""
+        s = self._s
+        prev = self._last_contact
+        if s.min_peak_fraction <= 0 or prev is None or prev.touchdown_t is None or self._dt is None:
+            return None
+        half = 0.5 * (prev.takeoff_t - prev.touchdown_t)
+        touchdown = phase.touchdown_t()
+        if not 0 < 2 * half <= s.max_bounce_contact_s or touchdown is None:
+            return None
+        if peak.t - touchdown >= s.min_peak_fraction * half:
+            return None
+        t_pred = touchdown + half
+        f_pred = peak.frame + round((t_pred - peak.t) / self._dt)
+        if f_pred <= peak.frame or f_pred > phase.samples[-1].frame + s.max_delay_frames:
+            return None
+        return t_pred, f_pred
+
+    def _landing(
+        self, phase: _Phase, prev: _Contact, touchdown: float, flight: float, frame: int,
+        blind: tuple[float, int] | None = None,
+    ) -> Landing:
         s = self._s
         samples = phase.samples
         p = phase.peak
         peak = samples[p]
         t_peak, depth = peak.t, peak.depth
-        if 0 < p < len(samples) - 1:
+        if blind is not None:
+            pass
+        elif 0 < p < len(samples) - 1:
             a, b = samples[p - 1], samples[p + 1]
             if a.frame == peak.frame - 1 and b.frame == peak.frame + 1:
                 delta, depth = parabola_peak(a.depth, peak.depth, b.depth)
@@ -295,9 +328,11 @@ class LandingDetector:
         contact = None if prev.touchdown_t is None else prev.takeoff_t - prev.touchdown_t
         height = jump_height_mm(flight)
         by_side = {side.get(f): foot_depth[f] for f in feet if side.get(f) is not None}
+        if blind is not None:
+            t_peak = blind[0]
         return Landing(
             t_s=t_peak,
-            frame=peak.frame,
+            frame=peak.frame if blind is None else blind[1],
             x_mm=x_mm,
             y_mm=y_mm,
             depth_mm=depth,
@@ -313,4 +348,5 @@ class LandingDetector:
             right_depth_mm=by_side.get("right"),
             touchdown_t_s=touchdown,
             emitted_frame=frame,
+            peak_measured=blind is None,
         )

@@ -39,6 +39,7 @@ class AnalyticsSettings:
     depth_jump_mm: float = 15.0  # a foot's depth this far off its constant-speed course is an outlier
     turn_mm: float = 3.0  # depth must have come back up this much to confirm the peak early
     confirm_frames: int = 2  # ... over at least this many frames after the peak
+    min_peak_fraction: float = 0.6  # a turn sooner than this share of the last half-contact is unseen
     max_delay_frames: int = 4  # N: a landing is emitted at most this many frames after its peak
     pair_window_s: float = 0.1  # feet touching down within this of each other land together
     # --- session figures ------------------------------------------------------------------

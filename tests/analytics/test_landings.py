@@ -223,3 +223,25 @@ def test_a_foot_read_as_shallow_is_still_on_the_mat():
     # and once the mat is seen empty, the same step is a landing
     frames = [(c(90, 0, 35.0),)] * 30 + [()] * 27 + [(c(90, 0, z),) for z in bounce(60.0, 20)] + [(c(90, 0, 35.0),)] * 20
     assert len(run(frames)) == 1
+
+
+def test_a_bottom_the_estimator_cannot_see_is_predicted_from_the_bounce_before():
+    # steady bounces of 22 frames; in the last one the estimate fails past a quarter of the
+    # contact (it reads the foot shallower and shallower, as deep shadows can) and recovers on
+    # the way up
+    depths = hops(4)
+    frames = two_feet(depths)
+    truth = run(frames)
+    starts = [k for k in range(1, len(depths)) if depths[k] > 0 and depths[k - 1] == 0]
+    k0 = starts[-2]  # the last full bounce
+    for k in range(k0 + 6, k0 + 17):
+        read = max(10.0, depths[k0 + 5] - 6.0 * (k - k0 - 5))
+        frames[k] = (c(-90, 0, read, conf=0.2), c(90, 0, read, conf=0.2))
+    got = run(frames)
+    assert len(got) == len(truth)
+    # the last landing is the one into standing; the one before it lost its bottom
+    assert all(L.peak_measured for i, (_, L) in enumerate(got) if i != len(got) - 2)
+    emitted, lost = got[-2]
+    assert not lost.peak_measured
+    assert abs(lost.frame - truth[-2][1].frame) <= 1
+    assert 1 <= emitted - lost.frame <= AnalyticsSettings().max_delay_frames

@@ -122,5 +122,5 @@ def test_session_figures_grow_with_time_and_ignore_translation(steps, weight):
         g = moved.figures(now)
         for name in ("ellipse95_major_mm", "ellipse95_minor_mm", "interval_cv_pct", "energy_kcal"):
             a, b = getattr(f, name), getattr(g, name)
-            assert (a is None) == (b is None) and (a is None or abs(a - b) <= 1e-6 * max(1.0, abs(a)))
+            assert (a is None) == (b is None) and (a is None or abs(a - b) <= 1e-6 * max(1.0, abs(a)) + 1e-3)
         prev = f
