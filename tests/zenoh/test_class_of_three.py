@@ -40,7 +40,7 @@ def test_three_trampolines_in_one_class_view(tmp_path, free_port, processes, unt
     # absolute paths: relative ones in a config file are taken from its own folder.
     defaults = load_settings(os.environ.get(CALIBRATION_CONFIG_ENV) or None)
     config.write_text(
-        "[source]\nfps = 45.0\n"
+        "[source]\nfps = 30.0\n"
         f'[estimator]\ncamera_file = "{defaults.resolve_path(defaults.estimator.camera_file)}"\n'
         f'correction_file = "{defaults.resolve_path(defaults.estimator.correction_file)}"\n'
         "[zenoh]\nmulticast_scouting = false\n"
@@ -100,14 +100,15 @@ def test_three_trampolines_in_one_class_view(tmp_path, free_port, processes, unt
             if jumping:
                 for device in DEVICES:
                     summary_url = api(device, f"/sessions/{session_ids[device]}/summary.json")
-                    await until(lambda u=summary_url: get(u), lambda s: rest_jumps(s) >= 3, 120, f"{device} jumping")
+                    await until(lambda u=summary_url: get(u), lambda s: rest_jumps(s) >= 2, 120, f"{device} jumping")
                 for device in DEVICES:
                     summary_url = api(device, f"/sessions/{session_ids[device]}/summary.json")
                     before = rest_jumps(await get(summary_url))
                     seen = tiles(await get(class_url))[device]["session"]["jump_count"]
                     after = rest_jumps(await get(summary_url))
-                    # The class view trails the trampoline by its latency: at most a landing or two.
-                    assert before - 2 <= seen <= after, (device, before, seen, after)
+                    # A landing is stored before it is published, so the class view never counts more
+                    # than REST does; it trails by the landings in flight (milliseconds): at most one.
+                    assert seen >= 2 and before - 1 <= seen <= after, (device, before, seen, after)
 
             # One killed: offline (its liveliness token goes with its connection), the others stay.
             processes.stop("gym-b", kill=True)
