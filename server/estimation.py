@@ -7,6 +7,7 @@ survives a restart.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -63,12 +64,21 @@ def build_estimator(settings: Settings, camera: Any = None, correction: Any = No
     except Exception as exc:  # missing module or file, bad file: reported, the server still runs
         return EstimatorBuild(None, f"{type(exc).__name__}: {exc}", info_camera, info_cal)
     cam = camera.to_dict() if hasattr(camera, "to_dict") else {}
-    info_camera.update(
-        {k: cam[k] for k in ("model", "image_size", "rms_px") if k in cam},
-    )
+    info_camera.update({k: cam[k] for k in ("model", "image_size", "max_angle_deg") if k in cam})
+    report = _calibration_report(camera_file)
+    info_camera.update({k: report[k] for k in ("rms_px", "max_off_axis_deg") if k in report})
     corr = correction.to_dict() if hasattr(correction, "to_dict") else {}
     info_cal.update({k: corr[k] for k in ("method", "mat_distance_mm", "contact_size_mm") if k in corr})
     return EstimatorBuild(estimator, None, info_camera, info_cal)
+
+
+def _calibration_report(camera_file: Path) -> dict[str, Any]:
+    # calibrate-camera stores its report (RMS, coverage) beside the model in the camera file.
+    try:
+        report = json.loads(camera_file.read_text(encoding="utf-8")).get("calibration")
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return report if isinstance(report, dict) else {}
 
 
 def make_analyzer(settings: Settings, fps: float) -> Any:

@@ -256,6 +256,11 @@ class FrameProcessor:
             return None
         return self.session_time_s
 
+    @property
+    def contact_size_mm(self) -> float:
+        """The contact size the estimator uses now (the session's foot size, or the default)."""
+        return self._foot_size_mm
+
     def set_estimator(self, estimator: FrameEstimator) -> None:
         """Use a new estimator (new calibration) from the next frame on, keeping the session."""
         self.base_estimator = estimator

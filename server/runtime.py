@@ -209,7 +209,11 @@ class Runtime:
             "server_version": __version__,
             "fps": live_fps,
             "camera": build.camera if build else None,
-            "calibration": build.calibration if build else None,
+            "calibration": None if build is None else {
+                **build.calibration,
+                "fitted_contact_size_mm": build.calibration.get("contact_size_mm"),
+                "contact_size_mm": self.live.processor.contact_size_mm if self.live else None,
+            },
             "estimator_ready": bool(build and build.estimator is not None),
             "types": list(STREAM_TYPES),
             "session": None if record is None else self.session_view(record)["session"],
