@@ -1,0 +1,281 @@
+"""Soak: a real `trampoline serve` at 90 fps with 50 WebSocket clients (one slow) for minutes.
+
+    python bench/soak.py                 # 2 minutes (CI), figures printed
+    python bench/soak.py --minutes 10    # the long run (or SOAK_MINUTES=10)
+    python bench/soak.py --json out.json # figures also as JSON (the soak test reads them)
+
+Frames: the simulator's own rendering of a jumping session (frames 700.. of seed 0, where the
+jumper jumps), rendered once into an MJPG video and replayed in a loop at 90 fps by the
+server's video source with the real estimator and analytics. (The simulator renders ~15-40
+frames/s on a loaded 2-core machine, so rendering live would measure the renderer, not the
+server; --live-sim does exactly that if wanted.) A session is open throughout.
+
+For the first 20 s one client only (the baseline of the same run, and the warm-up), then all of
+them. Sampled every second: the server process's RSS, the server's fps and capture-to-bus
+latency (its status message), and each client's capture-to-receipt latency (``capture_ns`` is
+the server's CLOCK_MONOTONIC, the same clock as ours on this machine). At the end: frames each
+well-behaved client missed that another client got (drops in delivery, must be 0), gaps in each
+client's landings and landings not in the database, the slow client's share, RSS growth under load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+WARMUP_S = 20.0  # one client only until then: the baseline of the same run, and the warm-up
+FIRST_JUMP_FRAME = 700  # seed 0's jumper walks for ~8 s, then jumps
+
+
+def rss_kib(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def render_sim_video(folder: Path, frames: int, seed: int) -> Path:
+    """The simulator's frames FIRST_JUMP_FRAME.. as an MJPG video, with matching calibration files."""
+    import cv2
+
+    from estimator.camera import CameraModel
+    from estimator.correction import Correction
+    from simulator.live import SimulatedTrampoline
+    from trampoline.calibration_files import save_camera, save_correction
+
+    sim = SimulatedTrampoline(seed=seed, fps=90.0)
+    lens, mat = sim.scene.lens, sim.scene.trampoline
+    save_camera(folder / "data" / "calibration" / "camera.json",
+                CameraModel(lens.fx, lens.fy, lens.cx, lens.cy, lens.k1, lens.k2, lens.k3, lens.k4,
+                            (lens.width, lens.height)))
+    save_correction(folder / "data" / "calibration" / "correction.json",
+                    Correction.nominal("default", mat.mat_distance_mm, sim.scene.feet.foot_length_mm))
+    path = folder / "sim.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 90.0, (lens.width, lens.height))
+    sim.index = FIRST_JUMP_FRAME
+    for _ in range(frames):
+        writer.write(sim.next_frame().image)
+    writer.release()
+    return path
+
+
+@dataclass
+class ClientStats:
+    slow: bool
+    frames: list[int] = field(default_factory=list)
+    latency_ms: list[float] = field(default_factory=list)
+    landings: list[int] = field(default_factory=list)
+    statuses: list[dict[str, Any]] = field(default_factory=list)
+    closed: str | None = None
+
+
+async def run_client(url: str, stats: ClientStats, stop: asyncio.Event, slow_delay_s: float) -> None:
+    import websockets
+
+    try:
+        async with websockets.connect(url, max_queue=16) as ws:
+            while not stop.is_set():
+                try:
+                    text = await asyncio.wait_for(ws.recv(), 1.0)
+                except TimeoutError:
+                    continue
+                now = time.monotonic_ns()
+                m = json.loads(text)
+                kind = m["type"]
+                if kind == "contacts":
+                    stats.frames.append(m["frame"])
+                    if not stats.slow:
+                        stats.latency_ms.append((now - m["capture_ns"]) / 1e6)
+                elif kind == "landing" and m.get("index") is not None:
+                    stats.landings.append(m["index"])
+                elif kind == "status":
+                    stats.statuses.append(m)
+                if stats.slow:
+                    await asyncio.sleep(slow_delay_s)
+    except Exception as exc:  # a close is a finding, reported
+        stats.closed = f"{type(exc).__name__}: {exc}"
+
+
+def pct(values: list[float], q: float) -> float | None:
+    if not values:
+        return None
+    values = sorted(values)
+    return round(values[min(len(values) - 1, int(q / 100 * len(values)))], 2)
+
+
+async def soak(args: argparse.Namespace, http: str, ws: str, pid: int) -> dict[str, Any]:
+    """Baseline first (one client, which is also the warm-up), then every client until the end."""
+    import httpx
+
+    async with httpx.AsyncClient(base_url=http, timeout=10) as client:
+        session = (await client.post("/api/sessions", json={"user": "soak"})).json()
+    stop = asyncio.Event()
+    stats = [ClientStats(slow=i < args.slow_clients) for i in range(args.clients)]
+    probe = stats[args.slow_clients]  # the baseline client, fast, connected throughout
+    tasks = [asyncio.create_task(run_client(ws, probe, stop, args.slow_delay_s))]
+    t0 = time.monotonic()
+    samples: list[dict[str, Any]] = []
+    duration = args.minutes * 60.0
+    load_from_s = None
+    while time.monotonic() - t0 < duration:
+        await asyncio.sleep(1.0)
+        elapsed = time.monotonic() - t0
+        if load_from_s is None and elapsed >= min(WARMUP_S, duration / 4):
+            load_from_s = elapsed
+            tasks += [asyncio.create_task(run_client(ws, s, stop, args.slow_delay_s)) for s in stats if s is not probe]
+        samples.append({"t_s": round(elapsed, 1), "rss_kib": rss_kib(pid)})
+    stop.set()
+    await asyncio.gather(*tasks)
+    async with httpx.AsyncClient(base_url=http, timeout=30) as client:
+        await client.post(f"/api/sessions/{session['id']}/stop")
+        stored = (await client.get(f"/api/sessions/{session['id']}/landings.json")).json()["landings"]
+        final = (await client.get("/api/status")).json()
+    return figures(args, stats, probe, samples, load_from_s or 0.0, [m["index"] for m in stored], final)
+
+
+def _contiguous(indices: list[int]) -> bool:
+    return indices == list(range(indices[0], indices[0] + len(indices))) if indices else True
+
+
+def figures(args: argparse.Namespace, stats: list[ClientStats], probe: ClientStats, samples: list[dict[str, Any]],
+            load_from_s: float, stored: list[int], final: dict[str, Any]) -> dict[str, Any]:
+    fast = [s for s in stats if not s.slow]
+    slow = [s for s in stats if s.slow]
+    # A frame is "sent" if any client got it; a well-behaved client missing one is a delivery drop.
+    # Compared over the window every fast client was connected for.
+    lo = max((min(s.frames) for s in fast if s.frames), default=0)
+    hi = min((max(s.frames) for s in fast if s.frames), default=-1)
+    sent = set().union(*(set(f for f in s.frames if lo <= f <= hi) for s in fast))
+    drops = [len(sent - set(s.frames)) for s in fast]
+    start_uptime = probe.statuses[0]["uptime_s"] if probe.statuses else 0.0
+
+    def phase(t_from: float, t_to: float) -> list[dict[str, Any]]:
+        return [st for st in probe.statuses if t_from <= st["uptime_s"] - start_uptime < t_to]
+
+    base = phase(5.0, load_from_s)  # the first seconds: imports, first frames
+    load = phase(load_from_s + 5.0, float("inf"))
+
+    def med(rows: list[dict[str, Any]], key: str, sub: str | None = None) -> float | None:
+        values = [r[key][sub] if sub else r[key] for r in rows if r.get(key) is not None]
+        return round(statistics.median(values), 2) if values else None
+
+    rss = [x["rss_kib"] for x in samples if x["t_s"] >= load_from_s + 5.0] or [x["rss_kib"] for x in samples]
+    client_latency = [v for s in fast if s is not probe for v in s.latency_ms]
+    stored_set = set(stored)
+    fps_base, fps_load = med(base, "fps"), med(load, "fps")
+    return {
+        "minutes": args.minutes,
+        "clients": args.clients,
+        "slow_clients": args.slow_clients,
+        "target_fps": 90.0,
+        "baseline_s": round(load_from_s, 1),
+        "fps_median_1_client": fps_base,
+        "fps_median_all_clients": fps_load,
+        "fps_ratio_all_vs_1": round(fps_load / fps_base, 3) if fps_base and fps_load else None,
+        "fps_min_all_clients": min((r["fps"] for r in load), default=None),
+        "processed_frames": final["processed_frames"],
+        "server_dropped_frames": final["dropped_frames"],
+        "failed_frames": final["failed_frames"],
+        "server_latency_ms_p50_1_client": med(base, "latency_ms", "p50"),
+        "server_latency_ms_p50_all_clients": med(load, "latency_ms", "p50"),
+        "server_latency_ms_p99_all_clients": med(load, "latency_ms", "p99"),
+        "client_latency_ms_p50": pct(client_latency, 50),
+        "client_latency_ms_p99": pct(client_latency, 99),
+        "rss_mib_start_of_load": round(rss[0] / 1024, 1),
+        "rss_mib_end": round(rss[-1] / 1024, 1),
+        "rss_mib_max": round(max(rss) / 1024, 1),
+        "rss_growth_mib": round((rss[-1] - rss[0]) / 1024, 1),
+        "frames_sent_in_window": len(sent),
+        "fast_client_drops_max": max(drops) if drops else None,
+        "fast_clients_closed": sum(s.closed is not None for s in fast),
+        "landings_stored": len(stored),
+        "clients_with_landing_gaps": sum(not _contiguous(s.landings) or not set(s.landings) <= stored_set
+                                         for s in stats),
+        "fast_client_landings_min": min((len(s.landings) for s in fast), default=0),
+        "slow_client_contacts": [len(s.frames) for s in slow],
+        "slow_client_landings": [len(s.landings) for s in slow],
+        "slow_clients_closed": [s.closed for s in slow],
+        "closed_too_slow": final["clients_closed_too_slow"],
+        "rss_samples_kib": [x["rss_kib"] for x in samples],
+    }
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--minutes", type=float, default=float(os.environ.get("SOAK_MINUTES", "2")))
+    p.add_argument("--clients", type=int, default=50)
+    p.add_argument("--slow-clients", type=int, default=1)
+    p.add_argument("--slow-delay-s", type=float, default=0.1, help="the slow client's pause after each message")
+    p.add_argument("--loop-frames", type=int, default=180, help="simulator frames rendered into the looped video")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--live-sim", action="store_true", help="render live instead of replaying (measures the renderer)")
+    p.add_argument("--json", type=Path, help="also write the figures here")
+    args = p.parse_args(argv)
+
+    with tempfile.TemporaryDirectory(prefix="soak-") as tmp:
+        folder = Path(tmp)
+        t = time.monotonic()
+        video = render_sim_video(folder, 1 if args.live_sim else args.loop_frames, args.seed)
+        print(f"soak: rendered {args.loop_frames} simulator frames in {time.monotonic() - t:.0f} s", flush=True)
+        port = free_port()
+        source = ["--source", "sim"] if args.live_sim else ["--source", str(video), "--loop"]
+        log = (folder / "serve.log").open("wb")
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "trampoline", "serve", "--host", "127.0.0.1", "--port", str(port),
+             "--data-dir", str(folder / "data"), "--no-zenoh", "--log-level", "warning", *source],
+            cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
+        )
+        try:
+            import httpx
+
+            deadline = time.monotonic() + 60
+            while True:
+                with contextlib.suppress(httpx.HTTPError):
+                    if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1).status_code == 200:
+                        break
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise SystemExit(f"serve did not start: {(folder / 'serve.log').read_text()[-2000:]}")
+                time.sleep(0.1)
+            print(f"soak: {args.clients} clients ({args.slow_clients} slow) for {args.minutes:g} min", flush=True)
+            result = asyncio.run(soak(args, f"http://127.0.0.1:{port}", f"ws://127.0.0.1:{port}/ws", proc.pid))
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(10)
+            log.close()
+    shown = {k: v for k, v in result.items() if k != "rss_samples_kib"}
+    width = max(len(k) for k in shown)
+    for key, value in shown.items():
+        print(f"{key:<{width}}  {value}")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
