@@ -371,8 +371,20 @@ def measure_router_restart(tmp: Path) -> float:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     router_cmd = [sys.executable, str(REPO / "scripts" / "zenoh_router.py"), "--listen", endpoint, "--no-multicast-scouting"]
 
+    def wait_listening(limit_s: float = 30.0) -> None:
+        host, port = endpoint.removeprefix("tcp/").rsplit(":", 1)
+        deadline = time.monotonic() + limit_s
+        while time.monotonic() < deadline:
+            try:
+                socket.create_connection((host, int(port)), timeout=0.5).close()
+                return
+            except OSError:
+                time.sleep(0.05)
+        raise RuntimeError(f"router not listening on {endpoint}")
+
     async def main() -> float:
         router = subprocess.Popen(router_cmd, stdout=subprocess.DEVNULL)
+        await asyncio.to_thread(wait_listening)
         feed = ClassFeed(ClassRoster(offline_after_s=2.0), mode="client", connect=[endpoint], multicast_scouting=False)
         proc = None
         try:
