@@ -52,9 +52,15 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         ours = start_ours(args.source, Path(tmp), args.hz)
         try:
-            time.sleep(3.0)  # the simulator's ray tables and the estimator's first frames
+            # The simulator builds its ray tables first: measure once frames flow (at most 120 s).
+            deadline = time.monotonic() + 120
+            status_url = f"http://127.0.0.1:{ours.port}/api/status"
+            while httpx.get(status_url, timeout=10).json()["processed_frames"] < 30:
+                if time.monotonic() > deadline:
+                    raise SystemExit("the source delivered no frames in 120 s")
+                time.sleep(0.5)
             results["ours"] = measure(ours, args.seconds)
-            status = httpx.get(f"http://127.0.0.1:{ours.port}/api/status", timeout=10).json()
+            status = httpx.get(status_url, timeout=10).json()
         finally:
             ours.stop()
     base = start_baseline(args.hz)
