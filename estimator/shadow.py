@@ -204,7 +204,7 @@ class ShadowFinder:
             return None
         area = mom["m00"]
         centre = np.array([mom["m10"] / area, mom["m01"] / area])
-        levels = self._levels(ratio, cand, mat)
+        levels = self._levels(ratio, cand, mat, area)
         if levels is None:
             return None
         core, lit = levels
@@ -213,7 +213,7 @@ class ShadowFinder:
         outline, valid_fraction = _iso_outline(best, centre, ratio, mat, 0.5 * (core + lit))
         if outline.shape[0] < 8:
             return None
-        (ecx, ecy), (ea, eb), edeg = cv2.fitEllipse(outline)
+        (ecx, ecy), (ea, eb), edeg = cv2.fitEllipseDirect(outline)
         ang = np.radians(edeg)
         if eb > ea:
             ea, eb, ang = eb, ea, ang + np.pi / 2
@@ -227,18 +227,19 @@ class ShadowFinder:
         return Shadow(outline, float(area), core, lit, float(np.clip(confidence, 0.0, 1.0)),
                       (float(ecx + x0 + xa), float(ecy + y0 + ya), float(ea), float(eb), float(ang)))
 
-    def _levels(self, ratio: np.ndarray, cand: np.ndarray, mat: np.ndarray) -> tuple[float, float] | None:
-        """(core, lit) ratio levels around one blob: the darkest decile of the candidate pixels
-        and the median of a ring of mat 5 to 9 px out (beyond the penumbra, still close)."""
-        ratio_in = ratio[cand > 0]
+    def _levels(self, ratio: np.ndarray, cand: np.ndarray, mat: np.ndarray,
+                area: float) -> tuple[float, float] | None:
+        """(core, lit) ratio levels around one blob: the mean of its darkest tenth (the darkest
+        pixels of the crop are the blob's) and the mean of a ring of mat 5 to 9 px out (beyond
+        the penumbra, still close)."""
         ring = cv2.subtract(cv2.dilate(cand, self._ring_outer), cv2.dilate(cand, self._ring_inner))
-        ratio_lit = ratio[cv2.bitwise_and(ring, mat) > 0]
-        if ratio_in.size == 0 or ratio_lit.size < 8:
+        cv2.bitwise_and(ring, mat, dst=ring)
+        if cv2.countNonZero(ring) < 8:
             return None
-        k = max(ratio_in.size // 10, 1)
-        core = float(np.partition(ratio_in, k - 1)[:k].mean())
-        half = ratio_lit.size // 2
-        lit = float(np.partition(ratio_lit, half)[half])  # the median
+        lit = cv2.mean(ratio, mask=ring)[0]
+        flat = ratio[::2, ::2].ravel()  # every 4th pixel is plenty for a decile
+        k = int(min(max(area // 40, 1), flat.size))
+        core = float(np.partition(flat, k - 1)[:k].mean())
         return core, lit
 
 
@@ -247,11 +248,12 @@ def _iso_outline(contour: np.ndarray, centre: np.ndarray, ratio: np.ndarray, mat
     """Sub-pixel points ``(M, 2)`` where ``ratio`` crosses ``level``, searched along rays from
     ``centre`` through (up to ``_MAX_OUTLINE_POINTS``) contour pixels, and the fraction of rays
     that found a crossing inside the mat."""
-    pts = contour.reshape(-1, 2).astype(np.float32)
+    pts = contour.reshape(-1, 2)
     if pts.shape[0] > _MAX_OUTLINE_POINTS:
-        pts = pts[np.linspace(0, pts.shape[0] - 1, _MAX_OUTLINE_POINTS).astype(np.intp)]
+        pts = pts[:: -(-pts.shape[0] // _MAX_OUTLINE_POINTS)]
+    pts = pts.astype(np.float32)
     dvec = pts - centre.astype(np.float32)
-    norm = np.sqrt((dvec * dvec).sum(axis=1))
+    norm = np.hypot(dvec[:, 0], dvec[:, 1])
     keep = norm > 1.0
     if not keep.all():
         pts, dvec, norm = pts[keep], dvec[keep], norm[keep]
