@@ -2,6 +2,7 @@
 
 import asyncio
 import json
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -122,3 +123,15 @@ def test_class_page_and_static_files_are_served(class_view, until):
             assert (await client.get(f"{base}/no-such-file.js")).status_code == 404
 
     asyncio.run(main())
+
+
+@pytest.mark.parametrize(
+    ("flags", "needle"),
+    [(["--zenoh-connect", "bogus"], "not of the form proto/address"),
+     (["--offline-after", "0"], "--offline-after"),
+     (["--port", "70000"], "--port")],
+)
+def test_bad_class_flags_are_refused_in_one_line(flags, needle):
+    out = subprocess.run([sys.executable, "-m", "trampoline", "class", *flags], cwd=REPO,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and needle in out.stderr and "Traceback" not in out.stderr, out.stderr
