@@ -176,6 +176,7 @@ def test_reconnect_backoff_doubles_and_is_capped(server: Server, pages: Pages) -
     assert delays == [500, 1000, 2000, 4000, 8000, 8000, 8000, 2000]
 
 
+@pytest.mark.slow
 def test_pages_reconnect_when_the_server_restarts(pages: Pages, tmp_path: Path) -> None:
     pages.allowed = EXPECTED_WHILE_SERVER_DOWN
     port = free_port()
