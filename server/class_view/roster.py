@@ -51,26 +51,41 @@ class ClassRoster:
     ----------
     offline_after_s
         A trampoline with no ``status`` heartbeat for this long is shown offline.
+    max_devices
+        At most this many are kept (anyone on the network can publish under the prefix): a new
+        one replaces the one offline for longest, or is ignored while all are online.
     """
 
-    def __init__(self, offline_after_s: float = 3.0) -> None:
+    def __init__(self, offline_after_s: float = 3.0, max_devices: int = 256) -> None:
         if not offline_after_s > 0:
             raise ValueError(f"offline_after_s must be > 0, got {offline_after_s}")
+        if max_devices < 1:
+            raise ValueError(f"max_devices must be at least 1, got {max_devices}")
         self.offline_after_s = offline_after_s
+        self.max_devices = max_devices
+        self.ignored = 0
         self._devices: dict[str, _Device] = {}
 
     def __len__(self) -> int:
         return len(self._devices)
 
-    def _device(self, device_id: str, now_s: float) -> _Device:
+    def _device(self, device_id: str, now_s: float) -> _Device | None:
         device = self._devices.get(device_id)
         if device is None:
+            if len(self._devices) >= self.max_devices:
+                offline = [d for d in self._devices.values() if not self.online(d.device_id, now_s)]
+                if not offline:
+                    self.ignored += 1
+                    return None
+                del self._devices[min(offline, key=lambda d: d.last_seen_s).device_id]
             device = self._devices[device_id] = _Device(device_id, now_s, now_s)
         return device
 
     def apply_raw(self, device_id: str, kind: str, payload: bytes, now_s: float) -> None:
         """One Zenoh sample on ``trampoline/<device_id>/<kind>``; undecodable payloads are counted, not raised."""
         device = self._device(device_id, now_s)
+        if device is None:
+            return
         if kind == "contacts":
             # The live stream is the bulk of the traffic: keep the bytes, decode on demand.
             device.contacts_raw = payload
@@ -90,6 +105,8 @@ class ClassRoster:
     def apply(self, device_id: str, message: dict[str, Any], now_s: float) -> None:
         """One protocol message (``status``, ``session``, ``landing``, ``contacts``) from a device."""
         device = self._device(device_id, now_s)
+        if device is None:
+            return
         device.last_seen_s, device.vanished = now_s, False
         device.messages += 1
         kind = message.get("type")

@@ -91,6 +91,18 @@ def test_raw_samples_bad_payloads_are_counted_not_raised():
 def test_bad_timeout_is_refused():
     with pytest.raises(ValueError, match="offline_after_s"):
         ClassRoster(offline_after_s=0)
+    with pytest.raises(ValueError, match="max_devices"):
+        ClassRoster(max_devices=0)
+
+
+def test_the_roster_is_bounded_a_newcomer_replaces_the_longest_offline():
+    roster = ClassRoster(offline_after_s=1.0, max_devices=2)
+    roster.apply("a", {"type": "status"}, 0.0)
+    roster.apply("b", {"type": "status"}, 0.5)
+    roster.apply("c", {"type": "status"}, 0.9)  # both online: ignored
+    assert [t["device_id"] for t in roster.snapshot(0.9)] == ["a", "b"] and roster.ignored == 1
+    roster.apply("c", {"type": "status"}, 1.2)  # a is offline now: c takes its place
+    assert [t["device_id"] for t in roster.snapshot(1.2)] == ["b", "c"]
 
 
 events = st.lists(
