@@ -13,6 +13,7 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
+MAX_PAYLOAD_BYTES = 65_536
 # analytics.SessionFigures: the rolling rate (what a coach watches), else the overall one.
 _RATE_KEYS = ("jumps_per_min_rolling", "jumps_per_min", "jumps_per_minute")
 
@@ -85,6 +86,9 @@ class ClassRoster:
         """One Zenoh sample on ``trampoline/<device_id>/<kind>``; undecodable payloads are counted, not raised."""
         device = self._device(device_id, now_s)
         if device is None:
+            return
+        if len(payload) > MAX_PAYLOAD_BYTES:  # no protocol message comes near; keep memory bounded
+            device.errors += 1
             return
         if kind == "contacts":
             # The live stream is the bulk of the traffic: keep the bytes, decode on demand.

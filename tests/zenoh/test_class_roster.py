@@ -78,6 +78,7 @@ def test_raw_samples_bad_payloads_are_counted_not_raised():
     roster.apply_raw("a", "status", b"{not json", 0.0)
     roster.apply_raw("a", "status", json.dumps({"type": "session"}).encode(), 0.0)  # key and type disagree
     roster.apply_raw("a", "status", b"\xff\xfe", 0.0)
+    roster.apply_raw("a", "status", json.dumps({"type": "status", "junk": "x" * 70_000}).encode(), 0.0)
     assert roster.snapshot(0.0)[0]["online"] is False
     feet = [{"id": 1, "side": "left", "x_mm": 1.0, "y_mm": 2.0, "z_mm": 30.0, "in_contact": True},
             {"id": 2, "side": "right", "x_mm": 5.0, "y_mm": 2.0, "z_mm": 0.0, "in_contact": False}]
