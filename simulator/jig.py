@@ -72,6 +72,7 @@ class RobotJig:
         arm = BodyShadow(ax + 260 * c, ay + 260 * s, 0.6 * self.scene.light.body_shadow_strength, 110.0, 2.6, self.robot_base)
         view = View((Load(ax, ay, az, self.sole),), (), (arm,))
         image = self.renderer.render(view, self.sensor.next_gain(), self._rng)
+        self.sensor.observe(self.renderer.last_level)
         return JigFrame(image, (float(x_mm), float(y_mm), float(z_mm)), (float(ax), float(ay), float(az)))
 
     def frames(self, positions: Sequence[Sequence[float]], frames_per_position: int) -> Iterator[JigFrame]:

@@ -41,7 +41,14 @@ def view_of_feet(poses: tuple[FootPose, ...], scene: SceneParams) -> View:
     cy = sum(p.y_mm for p in poses) / len(poses)
     ga = math.radians(scene.light.gradient_azimuth_deg)
     body = BodyShadow(cx - 120 * math.cos(ga), cy - 120 * math.sin(ga), scene.light.body_shadow_strength, scene.light.body_shadow_sigma_mm, 1.6, poses[0].heading_rad)
-    return View(tuple(loads), tuple(hovers), (body,))
+    # Each shin stands over the rear half of its foot: a soft shadow around the heel, away from the light.
+    legs = []
+    for p in poses:
+        back = -0.22 * fp.foot_length_mm
+        lx = p.x_mm + back * math.cos(p.heading_rad) - 45.0 * math.cos(ga)
+        ly = p.y_mm + back * math.sin(p.heading_rad) - 45.0 * math.sin(ga)
+        legs.append(BodyShadow(lx, ly, 0.2 * math.exp(-p.height_mm / 400.0), 55.0, 1.3, ga))
+    return View(tuple(loads), tuple(hovers), (body, *legs))
 
 
 def truth_of_feet(poses: tuple[FootPose, ...]) -> tuple[FootTruth, ...]:
@@ -78,6 +85,7 @@ class SimulatedTrampoline:
         i = self.index
         poses = self.jumper.state(i / self.fps)
         image = self.renderer.render(view_of_feet(poses, self.scene), self.sensor.next_gain(), self._rng)
+        self.sensor.observe(self.renderer.last_level)
         self.index += 1
         return SimFrame(i, i / self.fps, image, truth_of_feet(poses))
 

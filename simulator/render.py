@@ -60,18 +60,30 @@ class View:
 
 
 class Sensor:
-    """Per-frame sensor state: the auto-exposure gain wanders (AR(1)); noise offsets are drawn."""
+    """Per-frame sensor state: the exposure jitters (AR(1)) and the auto-exposure follows the
+    image's mean level with a lag (a large dark shadow brightens the rest a little)."""
 
     def __init__(self, scene: SceneParams, rng: np.random.Generator):
         self.params = scene.sensor
         self.rng = rng
         self._g = 0.0
+        self._ae = 1.0
+        self._ref: float | None = None
+
+    def observe(self, level: float) -> None:
+        """Meter a rendered frame's mean level (before gain)."""
+        if level <= 0:
+            return
+        if self._ref is None:
+            self._ref = level  # what the AE had converged to when the source opened
+        target = (self._ref / level) ** self.params.ae_strength
+        self._ae += self.params.ae_rate * (target - self._ae)
 
     def next_gain(self) -> float:
         p = self.params
         innov = math.sqrt(max(1 - p.exposure_correlation**2, 0.0)) * p.exposure_jitter
         self._g = p.exposure_correlation * self._g + innov * float(self.rng.standard_normal())
-        return 1.0 + self._g
+        return (1.0 + self._g) * self._ae
 
 
 def _vignette(theta: np.ndarray, strength: float) -> np.ndarray:
@@ -315,6 +327,7 @@ class Renderer:
         val += self.under_vig
         np.copyto(val, self.box_background, where=self.off_mat)
         val = cv2.GaussianBlur(val, (0, 0), self.scene.sensor.blur_sigma_px)
+        self.last_level = float(cv2.mean(val)[2])  # the red channel carries the mat's light
         # Sensor: shot + read noise (std from the signal) from the unit-normal bank, then the gain.
         bank = self.noise_bank[int(rng.integers(len(self.noise_bank)))]
         oy, ox = (int(v) for v in rng.integers(0, 64, size=2))

@@ -101,6 +101,8 @@ class SensorParams:
     shot_noise_gain: float = 0.22  # variance added per output level (photon noise after gain)
     exposure_jitter: float = 0.012  # relative std of the auto-exposure / auto-gain per frame
     exposure_correlation: float = 0.9  # AR(1) coefficient frame to frame
+    ae_strength: float = 0.5  # auto-exposure compensates this power of a change in mean level
+    ae_rate: float = 0.08  # ... closing this share of the gap each frame (~12 frames to settle, like libcamera AGC)
     vignetting: float = 0.35  # relative fall-off at 90 degrees off axis (cos^4-like lens)
     blur_sigma_px: float = 0.75
     noise_bank_frames: int = 6
