@@ -93,7 +93,6 @@ class StreamBuilder:
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(self.seed)
-        self._on_mat = False
 
     def _foot_xy(self, side: str) -> tuple[float, float]:
         half = self.foot_spread_mm / 2
@@ -105,14 +104,12 @@ class StreamBuilder:
 
     def empty(self, seconds: float) -> StreamBuilder:
         """Nobody on the mat."""
-        self._on_mat = False
         self.t += seconds
         return self
 
     def stand(self, seconds: float) -> StreamBuilder:
         for side in ("left", "right"):
             self._stand_interval(side, self.t, self.t + seconds, self.stand_depth_mm)
-        self._on_mat = True
         self.t += seconds
         return self
 
@@ -130,7 +127,6 @@ class StreamBuilder:
                     y,
                 )
             )
-        self._on_mat = True
         self.t += seconds
         return self
 
@@ -154,7 +150,6 @@ class StreamBuilder:
         self.t = t + double_s
         for s in ("left", "right"):
             self._stand_interval(s, self.t - double_s if s == side else self.t, self.t, self.stand_depth_mm)
-        self._on_mat = True
         return self
 
     def jumps(
@@ -217,14 +212,13 @@ class StreamBuilder:
                     return a * math.sin(math.pi * u)
 
                 end = l0 + tc
-                self.feet[s].append(_Interval(l0, end if not last else end, bounce, fx, jy))
+                self.feet[s].append(_Interval(l0, end, bounce, fx, jy))
             self.jumps_truth.append(_Jump(td, td + tc / 2, jx, jy, len(sides), tf, contact_before))
             # the body leaves the mat with its last foot
             contact_before = tc + max(lag.values())
             takeoff = td + contact_before
         self.t = takeoff
         self.cx, self.cy = float(np.clip(self.cx, -250, 250)), float(np.clip(self.cy, -250, 250))
-        self._on_mat = True
         return self
 
     def _foot_at(self, side: str, t: float) -> tuple[float, float, float] | None:
