@@ -65,6 +65,7 @@ class Runtime:
         self.estimator_build: EstimatorBuild | None = None
         self.zenoh: Any = None  # server.zenoh_link.ZenohLink, when enabled
         self.recovered_sessions: list[SessionRecord] = []
+        self.last_session_message: dict[str, Any] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self.started_ns = time.monotonic_ns()
@@ -162,11 +163,16 @@ class Runtime:
         # REST handlers run in a thread pool; the bus belongs to the event loop. Going through
         # call_soon_threadsafe also keeps the order with the frames' messages.
         assert self._loop is not None
-        self._loop.call_soon_threadsafe(self.bus.publish, message)
+        self._loop.call_soon_threadsafe(self._publish, message)
+
+    def _publish(self, message: dict[str, Any]) -> None:
+        if message["type"] == "session":
+            self.last_session_message = message  # what a client connecting now is told (hello)
+        self.bus.publish(message)
 
     def _publish_frame(self, messages: list[dict[str, Any]], capture_ns: int, handoff_ns: int) -> None:
         for message in messages:
-            self.bus.publish(message)
+            self._publish(message)
         now = time.monotonic_ns()
         assert self.live is not None
         self.live.timings.add_ns("publish", now - handoff_ns)
@@ -216,8 +222,16 @@ class Runtime:
             },
             "estimator_ready": bool(build and build.estimator is not None),
             "types": list(STREAM_TYPES),
-            "session": None if record is None else self.session_view(record)["session"],
+            "session": None if record is None else self._hello_session(record),
         }
+
+    def _hello_session(self, record: SessionRecord) -> dict[str, Any]:
+        # The latest session message has the live figures: no need to replay every landing for
+        # each client that connects.
+        last = self.last_session_message
+        if last is not None and last.get("session_id") == record.id and last.get("figures") is not None:
+            return {**record.to_dict(), "landing_count": last.get("landing_count"), "figures": last["figures"]}
+        return self.session_view(record)["session"]
 
     def session_time_s(self, record: SessionRecord, landings: list[dict[str, Any]]) -> float:
         """How long the session has lasted on its own clock (the frames' time)."""

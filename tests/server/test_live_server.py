@@ -320,3 +320,20 @@ def test_rest_errors_are_json(serve):
     assert httpx.get(server.http + "/api/nope").status_code == 404
     assert httpx.get(server.http + "/docs").status_code == 200
     assert "/api/sessions" in httpx.get(server.http + "/openapi.json").json()["paths"]
+
+
+def test_hello_carries_the_open_session_with_live_figures(serve):
+    stream, frames, by_frame = jump_stream(3)
+    gate = threading.Event()
+    server = serve(source=ContactStreamSource(frames, rate_hz=300, gate=gate), estimator=StreamEstimator(by_frame))
+    session = httpx.post(server.http + "/api/sessions", json={"user": "Cy", "target_bpm": 100}).json()
+    gate.set()
+    wait_for(lambda: httpx.get(server.http + "/api/status").json()["source"]["state"] == "ended", 20, "the end")
+
+    async def hello():
+        async with websockets.connect(server.ws) as ws:
+            return await recv_json(ws)
+
+    h = asyncio.run(hello())
+    assert h["session"]["id"] == session["id"] and h["session"]["state"] == "open"
+    assert h["session"]["figures"]["jump_count"] == 3 and h["session"]["target_bpm"] == 100.0
