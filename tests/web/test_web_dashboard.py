@@ -97,8 +97,9 @@ def test_session_started_and_stopped_from_the_page_then_exported(estimating_serv
     session_id = mine[0]["id"]
     assert mine[0]["weight_kg"] == 61.5 and mine[0]["target_bpm"] == 110
 
-    # The counter restarts at the session and counts its landings.
-    counted = count_above(page, "jump-count", 0)
+    # The counter restarts at the session and counts its landings (four or more: the history
+    # page then has a rhythm to show).
+    counted = count_above(page, "jump-count", 3)
     by_testid(page, "session-stop").click()
     expect(by_testid(page, "session-start")).to_be_enabled(timeout=10_000)
     expect(by_testid(page, "session-stop")).to_be_disabled()
@@ -106,7 +107,7 @@ def test_session_started_and_stopped_from_the_page_then_exported(estimating_serv
     assert stopped["state"] == "stopped"
     landings = http_json(f"{server.url}/api/sessions/{session_id}/landings.json")
     landings = landings["landings"] if isinstance(landings, dict) else landings
-    assert len(landings) >= counted >= 1
+    assert len(landings) >= counted >= 4
 
     history = pages.open(f"{server.url}/history.html?id={session_id}")
     expect(by_testid(history, "summary-title")).to_contain_text(f"Session {session_id}", timeout=10_000)
