@@ -94,16 +94,20 @@ class SessionSettings(_Section):
     default_foot_size_mm: float = Field(default=260.0, gt=50.0, le=450.0)
     default_weight_kg: float = Field(default=70.0, gt=10.0, le=400.0)
     figures_interval_s: float = Field(default=1.0, gt=0.0, le=60.0)
+    # Keep every contacts message of a session (GET /api/sessions/{id}/contacts.csv, for replay).
+    record_contacts: bool = True
 
 
 class ZenohSettings(_Section):
     enabled: bool = True
     mode: Literal["peer", "client"] = "peer"
     connect: tuple[str, ...] = ()
-    listen: tuple[str, ...] = ()
+    # Loopback only by default, like the HTTP server: a LAN (a gym's router) is joined by
+    # configuration, never by accident.
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
     key_prefix: str = "trampoline"
-    # Find peers on the LAN by multicast (Zenoh's default); tests and routed gyms turn it off.
-    multicast_scouting: bool = True
+    # UDP multicast discovery of LAN peers (Zenoh's own default) is opt-in for the same reason.
+    multicast_scouting: bool = False
 
     @field_validator("connect", "listen")
     @classmethod
