@@ -145,6 +145,8 @@ class Renderer:
         self.march_steps, self.half_iterations, self.full_iterations = 8, 2, 1
         self.txh = cv2.resize(self.tx, self.half_size, interpolation=cv2.INTER_LINEAR)
         self.tyh = cv2.resize(self.ty, self.half_size, interpolation=cv2.INTER_LINEAR)
+        self.coef_full = self._coefficients(self.tx, self.ty)
+        self.coef_half = self._coefficients(self.txh, self.tyh)
         # Sensor noise: a bank of unit normals larger than the box, and noisy full backgrounds.
         rng = np.random.default_rng(40_000 + scene.scene_seed)
         bh, bw = self.tx.shape
@@ -189,20 +191,31 @@ class Renderer:
         o = self.origin
         return o[0] + tx * (h - o[2]), o[1] + ty * (h - o[2])
 
-    def _first_crossing(self, tx: np.ndarray, ty: np.ndarray, w: np.ndarray, deepest: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    def _coefficients(self, tx: np.ndarray, ty: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(Ax, Bx, Ay, By): the deflection grid's map coordinates of a ray at height h are
+        (Ax + Bx h, Ay + By h), two operations per coordinate instead of four."""
+        scale = np.float32(1.0 / COARSE_MM)
+        off = np.float32(self.half / COARSE_MM - 0.5)
+        o = self.origin
+        return ((o[0] - tx * o[2]) * scale + off, tx * scale, (o[1] - ty * o[2]) * scale + off, ty * scale)
+
+    def _grid_maps(self, h, coef) -> tuple[np.ndarray, np.ndarray]:
+        ax, bx, ay, by = coef
+        return ax + bx * h, ay + by * h
+
+    def _first_crossing(self, tx: np.ndarray, ty: np.ndarray, w: np.ndarray, deepest: float, steps: int, coef=None) -> tuple[np.ndarray, np.ndarray]:
         """Bracket [lo, hi] of the first place the ray leaves the space under the fabric: march f(h)
         from the deepest point of the mat up to the resting plane. Newton from the resting plane
         could find a later crossing (a ray grazing the far wall of a deep dip)."""
-        scale = np.float32(1.0 / COARSE_MM)
-        off = np.float32(self.half / COARSE_MM - 0.5)
+        coef = coef or self._coefficients(tx, ty)
         lo = np.full_like(tx, self.D - deepest)
         hi = np.full_like(tx, self.D + 0.5)
         found = np.zeros(tx.shape, bool)
         prev = np.float32(self.D - deepest)
         for k in range(1, steps + 1):
             h = np.float32(self.D - deepest + (deepest + 0.5) * k / steps)
-            x, y = self._xy(h, tx, ty)
-            wk = cv2.remap(w, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            mx, my = self._grid_maps(h, coef)
+            wk = cv2.remap(w, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
             new = wk >= np.float32(self.D) - h
             new &= ~found
             np.copyto(lo, prev, where=new)
@@ -211,15 +224,14 @@ class Renderer:
             prev = h
         return lo, hi
 
-    def _newton(self, h: np.ndarray, tx: np.ndarray, ty: np.ndarray, field: np.ndarray, iterations: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    def _newton(self, h: np.ndarray, tx: np.ndarray, ty: np.ndarray, field: np.ndarray, iterations: int, lo: np.ndarray, hi: np.ndarray, coef=None) -> np.ndarray:
         """Safeguarded Newton on f(h) = h - D + w(x(h), y(h)) inside the bracket [lo, hi]
         (f(lo) <= 0 <= f(hi)); a step leaving the bracket is replaced by bisection, so grazing
         rays next to steep walls converge too."""
-        scale = np.float32(1.0 / COARSE_MM)
-        off = np.float32(self.half / COARSE_MM - 0.5)
+        coef = coef or self._coefficients(tx, ty)
         for _ in range(iterations):
-            x, y = self._xy(h, tx, ty)
-            s = cv2.remap(field, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            mx, my = self._grid_maps(h, coef)
+            s = cv2.remap(field, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
             f = h - np.float32(self.D) + s[..., 0]
             above = f > 0
             np.copyto(hi, h, where=above)
@@ -243,16 +255,14 @@ class Renderer:
         field = cv2.merge([w, gx.astype(np.float32), gy.astype(np.float32)])
         bh, bw = self.tx.shape
         deepest = float(w.max()) + 0.5
-        lo, hi = self._first_crossing(self.txh, self.tyh, w, deepest, self.march_steps)
-        hh = self._newton(0.5 * (lo + hi), self.txh, self.tyh, field, self.half_iterations, lo, hi)
+        lo, hi = self._first_crossing(self.txh, self.tyh, w, deepest, self.march_steps, self.coef_half)
+        hh = self._newton(0.5 * (lo + hi), self.txh, self.tyh, field, self.half_iterations, lo, hi, self.coef_half)
         up = cv2.resize(hh, (bw, bh), interpolation=cv2.INTER_LINEAR)
         # Full resolution: stay on the root found at half resolution (a few mm bracket) ...
         h = up
-        scale = np.float32(1.0 / COARSE_MM)
-        off = np.float32(self.half / COARSE_MM - 0.5)
         for _ in range(self.full_iterations):
-            x, y = self._xy(h, self.tx, self.ty)
-            s = cv2.remap(field, x * scale + off, y * scale + off, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            mx, my = self._grid_maps(h, self.coef_full)
+            s = cv2.remap(field, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
             f = h - np.float32(self.D) + s[..., 0]
             df = np.float32(1.0) + self.tx * s[..., 1] + self.ty * s[..., 2]
             h = h - np.clip(f / np.maximum(df, np.float32(0.05)), np.float32(-4.0), np.float32(4.0))
@@ -320,10 +330,11 @@ class Renderer:
             xs = cv2.resize(x, self.small_size, interpolation=cv2.INTER_LINEAR)
             ys = cv2.resize(y, self.small_size, interpolation=cv2.INTER_LINEAR)
             soft = self._soft_shadows(view, xs, ys)
+        factor = self.box_vignette[..., 0]
         if soft is not None:
             bh, bw = self.tx.shape
-            val *= cv2.resize(soft, (bw, bh), interpolation=cv2.INTER_LINEAR)[..., None]
-        val *= self.box_vignette
+            factor = cv2.resize(soft, (bw, bh), interpolation=cv2.INTER_LINEAR) * factor
+        val *= factor[..., None]
         val += self.under_vig
         np.copyto(val, self.box_background, where=self.off_mat)
         val = cv2.GaussianBlur(val, (0, 0), self.scene.sensor.blur_sigma_px)
