@@ -50,6 +50,12 @@ def rss_kib(pid: int) -> int:
     return 0
 
 
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds the process has used (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def render_sim_video(folder: Path, frames: int, seed: int) -> Path:
     """The simulator's frames FIRST_JUMP_FRAME.. as an MJPG video, with matching calibration files."""
     import cv2
@@ -139,7 +145,7 @@ async def soak(args: argparse.Namespace, http: str, ws: str, pid: int) -> dict[s
         if load_from_s is None and elapsed >= min(WARMUP_S, duration / 4):
             load_from_s = elapsed
             tasks += [asyncio.create_task(run_client(ws, s, stop, args.slow_delay_s)) for s in stats if s is not probe]
-        samples.append({"t_s": round(elapsed, 1), "rss_kib": rss_kib(pid)})
+        samples.append({"t_s": round(elapsed, 1), "rss_kib": rss_kib(pid), "cpu_s": cpu_s(pid)})
     stop.set()
     await asyncio.gather(*tasks)
     async with httpx.AsyncClient(base_url=http, timeout=30) as client:
@@ -176,6 +182,18 @@ def figures(args: argparse.Namespace, stats: list[ClientStats], probe: ClientSta
         return round(statistics.median(values), 2) if values else None
 
     rss = [x["rss_kib"] for x in samples if x["t_s"] >= load_from_s + 5.0] or [x["rss_kib"] for x in samples]
+
+    def cpu_ms_per_frame(rows: list[dict[str, Any]], samples_in: list[dict[str, Any]]) -> float | None:
+        # Server CPU per processed frame over a phase: what the clients cost the server itself,
+        # apart from what the other processes on the machine take from it.
+        if len(rows) < 2 or len(samples_in) < 2:
+            return None
+        frames = rows[-1]["processed_frames"] - rows[0]["processed_frames"]
+        cpu = samples_in[-1]["cpu_s"] - samples_in[0]["cpu_s"]
+        return round(1000 * cpu / frames, 2) if frames > 0 else None
+
+    base_samples = [x for x in samples if 5.0 <= x["t_s"] < load_from_s]
+    load_samples = [x for x in samples if x["t_s"] >= load_from_s + 5.0]
     client_latency = [v for s in fast if s is not probe for v in s.latency_ms]
     stored_set = set(stored)
     fps_base, fps_load = med(base, "fps"), med(load, "fps")
@@ -189,6 +207,8 @@ def figures(args: argparse.Namespace, stats: list[ClientStats], probe: ClientSta
         "fps_median_all_clients": fps_load,
         "fps_ratio_all_vs_1": round(fps_load / fps_base, 3) if fps_base and fps_load else None,
         "fps_min_all_clients": min((r["fps"] for r in load), default=None),
+        "server_cpu_ms_per_frame_1_client": cpu_ms_per_frame(base, base_samples),
+        "server_cpu_ms_per_frame_all_clients": cpu_ms_per_frame(load, load_samples),
         "processed_frames": final["processed_frames"],
         "server_dropped_frames": final["dropped_frames"],
         "failed_frames": final["failed_frames"],

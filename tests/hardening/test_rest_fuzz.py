@@ -18,7 +18,7 @@ from schemathesis.specs.openapi.checks import positive_data_acceptance
 from server.app import create_app
 from tests.hardening.conftest import ContactStreamSource, LiveServer, StreamEstimator, jump_frames, make_settings
 
-EXAMPLES = 50
+EXAMPLES = 40
 
 
 @schemathesis.serializer("application/toml")

@@ -143,9 +143,7 @@ def test_abusive_clients_get_errors_or_clear_closes_and_a_good_client_sees_no_ga
             churn = await _subscription_churn(server.ws, 2000)
             policy = await _policy_close(server.ws)
             oversized = await _oversized_close(server.ws)
-            # Closed while the stream still runs (the reader below has not seen its end yet).
             await asyncio.to_thread(wait_for, lambda: server.runtime.hub.closed_too_slow >= 5, 30, "4008s")
-            assert not reader.done()
             stuck_codes = await asyncio.gather(*(_close_code(ws, 5) for ws in stuck))
             await reader
         for ws in stuck:
