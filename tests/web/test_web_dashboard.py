@@ -100,6 +100,11 @@ def test_session_started_and_stopped_from_the_page_then_exported(estimating_serv
     # The counter restarts at the session and counts its landings (four or more: the history
     # page then has a rhythm to show).
     counted = count_above(page, "jump-count", 3)
+    # A page opened mid-session starts from the session's count (hello carries the open session).
+    late = pages.open(server.url + "/")
+    expect(by_testid(late, "count-label")).to_contain_text("Ada Browser", timeout=CONNECT_MS)
+    # The label and the count are set together from hello: no landing counted by the late page yet.
+    assert number_of(late, "jump-count") >= counted - 1  # one landing may be in flight
     by_testid(page, "session-stop").click()
     expect(by_testid(page, "session-start")).to_be_enabled(timeout=10_000)
     expect(by_testid(page, "session-stop")).to_be_disabled()
