@@ -7,17 +7,25 @@
 # Only the real pipeline runs here (the same commands a user runs on a real trampoline); nothing is
 # copied from the simulator's own parameters. The corrections are fitted with the 100 mm jig; the
 # server resizes them to the simulated jumper's foot with Estimator.with_contact_size(foot_length_mm).
-# Usage: scripts/make_sim_calibration.sh [OUT_DIR]   (default config/sim; takes a few minutes)
+# Usage: scripts/make_sim_calibration.sh [--corrections-only] [OUT_DIR]   (default config/sim)
+#   --corrections-only keeps OUT_DIR/camera.json and refits the corrections (after estimator changes;
+#   rendering the checkerboard views is the slow part).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+corrections_only=0
+if [ "${1:-}" = "--corrections-only" ]; then corrections_only=1; shift; fi
 out=${1:-config/sim}
 py=${PYTHON:-.venv/bin/python}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 mkdir -p "$out"
 t() { nice "$py" -m trampoline "$@"; }
-t simulate boards "$work/boards" --count 30 --seed 101
-t calibrate-camera "$work/boards" -o "$work/camera.json" | tee "$work/calibration.txt"
+if [ "$corrections_only" = 1 ]; then
+  cp "$out/camera.json" "$work/camera.json"
+else
+  t simulate boards "$work/boards" --count 30 --seed 101
+  t calibrate-camera "$work/boards" -o "$work/camera.json"
+fi
 positions=$("$py" -c "from trampoline.robot_protocol import positions_text; print(positions_text())")
 t simulate capture "$work/fit" --positions "$positions" --frames-per-position 20 --seed 102
 t fit-correction "$work/fit" --camera "$work/camera.json" --method default -o "$work/correction.json"

@@ -233,6 +233,9 @@ def run_reproduction(cfg: ReproductionConfig) -> ReproductionRun:
         lap("drew the figures")
 
         protocol_lines = _protocol_lines(cfg, refs_seen, test_per_ref)
+        revision = _revision()
+        if revision:
+            timings.append(f"- code: {revision}")
         run = ReproductionRun(cfg.command, protocol_lines, calibration_lines, fit_lines, seen_res, unseen_res,
                               figures, timings)
         cfg.report.parent.mkdir(parents=True, exist_ok=True)
@@ -283,6 +286,21 @@ def _given_camera(path: Path):
     lines += ["", f"fx {camera.fx:.2f}, fy {camera.fy:.2f}, cx {camera.cx:.2f}, cy {camera.cy:.2f}, "
                   f"k1..k4 {camera.k1:.5f}, {camera.k2:.5f}, {camera.k3:.5f}, {camera.k4:.5f}."]
     return camera, lines
+
+
+def _revision() -> str | None:
+    """The git commit the code ran at (and whether the tree had changes), for the report's record."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                              timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "estimator", "simulator", "trampoline"],
+                               cwd=root, capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return f"commit {head}" + (" with uncommitted changes in estimator/, simulator/ or trampoline/" if dirty else "")
 
 
 def _relpath(target: Path, start: Path) -> str:
