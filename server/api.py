@@ -54,13 +54,11 @@ RuntimeDep = Annotated[Runtime, Depends(runtime)]
 def require_token(request: Request) -> None:
     """Off-host, a state-changing request must carry the bearer token; from any host, a browser's
     request from another site's page is refused (CORS alone lets a form POST through)."""
-    origin = request.headers.get("origin")
-    if origin is not None:
-        from server.app import allowed_origins
+    from server.app import origin_allowed
 
-        same_site = origin.partition("://")[2] == request.headers.get("host")
-        if not same_site and origin not in allowed_origins(runtime(request).settings):
-            raise ApiError(403, "forbidden", f"a page from {origin} may not change this trampoline's state")
+    origin = request.headers.get("origin")
+    if not origin_allowed(runtime(request).settings, origin, request.headers.get("host")):
+        raise ApiError(403, "forbidden", f"a page from {origin} may not change this trampoline's state")
     token = runtime(request).token
     if token is None:
         return
@@ -163,8 +161,11 @@ _ERRORS = {
     503: "the data folder cannot be written",
     507: "the disk is full",
 }
+# "content" too: FastAPI files a model under the route's own media type (text/csv for exports).
+_ERROR_JSON = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorOut"}}}
 router = APIRouter(
-    prefix="/api", responses={code: {"model": ErrorOut, "description": text} for code, text in _ERRORS.items()}
+    prefix="/api",
+    responses={code: {"model": ErrorOut, "description": text, "content": _ERROR_JSON} for code, text in _ERRORS.items()},
 )
 # SQLite integers are 64-bit: a larger id is no session, not an overflow.
 SessionId = Annotated[int, PathParam(ge=-(2**63), le=2**63 - 1)]
@@ -257,12 +258,7 @@ def landings_csv_text(landings: list[dict[str, Any]]) -> str:
     return out.getvalue()
 
 
-@router.get(
-    "/sessions/{session_id}/landings.csv", response_class=CsvResponse,
-    # Errors stay JSON here too (FastAPI would document them under text/csv only).
-    responses={code: {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorOut"}}}}
-               for code in _ERRORS},
-)
+@router.get("/sessions/{session_id}/landings.csv", response_class=CsvResponse)
 def landings_csv(session_id: SessionId, rt: RuntimeDep) -> Response:
     _get_record(rt, session_id)
     assert rt.store is not None

@@ -38,6 +38,15 @@ def allowed_origins(settings: Settings) -> list[str]:
     return sorted(origins | set(settings.server.cors_origins))
 
 
+def origin_allowed(settings: Settings, origin: str | None, host: str | None) -> bool:
+    """Whether a browser request with this ``Origin`` may change state or open the stream: no
+    Origin (not a browser page), the page's own host, or an allowed origin. CORS alone does not
+    stop a cross-site form POST, nor a WebSocket, which it does not cover at all."""
+    if origin is None:
+        return True
+    return origin.partition("://")[2] == host or origin in allowed_origins(settings)
+
+
 def create_app(
     settings: Settings,
     *,
@@ -116,6 +125,9 @@ def create_app(
 
     @app.websocket("/ws")
     async def stream(websocket: WebSocket) -> None:
+        if not origin_allowed(settings, websocket.headers.get("origin"), websocket.headers.get("host")):
+            await websocket.close(code=1008)  # before accepting: the handshake is refused (403)
+            return
         await rt.hub.handle(websocket)
 
     if web_dir is not None and web_dir.is_dir():

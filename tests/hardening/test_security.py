@@ -162,3 +162,21 @@ def test_secrets_never_in_logs_or_status(off_host, caplog):
     # The one place it is shown: the first-start announcement on the console, once.
     assert sum(token in text for text in announced) == 1
     assert oct(Path(live.runtime.settings.data_dir / "token").stat().st_mode & 0o777) == "0o600"
+
+
+def test_another_site_cannot_open_the_stream(serve):
+    """CORS does not cover WebSockets: without an Origin check any page open in the gym's browser
+    could read the live stream (names, weights, figures) from a loopback server."""
+    server = serve(source=ContactStreamSource([]), estimator=StreamEstimator({}))
+
+    async def connect(origin):
+        try:
+            async with websockets.connect(server.ws, origin=origin) as ws:
+                return (await recv_json(ws))["type"]
+        except websockets.InvalidStatus as exc:
+            return exc.response.status_code
+
+    assert asyncio.run(connect("http://evil.example")) == 403
+    assert asyncio.run(connect(server.http)) == "hello"  # the dashboard's own page
+    assert asyncio.run(connect("http://localhost:8000")) == "hello"  # a served origin
+    assert asyncio.run(connect(None)) == "hello"  # not a browser: tools and the examples
