@@ -14,7 +14,10 @@ import pytest
 from web_browser import CHROMIUM, CHROMIUM_ARGS, Pages, Server, estimator_problem, free_port, serve_args
 
 
-@pytest.fixture(scope="session")
+# Module scope, not session: Playwright's sync API keeps its event loop running in this thread
+# while open, which makes every later asyncio.run() (the Zenoh tests) fail; and a simulated server
+# left running would eat a core during the rest of the suite.
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     if not CHROMIUM.exists():
         pytest.skip(f"{CHROMIUM} is missing (Debian's chromium package; ./scripts/test.sh installs it as root)")
@@ -28,7 +31,7 @@ def browser() -> Iterator[Any]:
             b.close()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def server(browser: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     """One trampoline server with the simulator, shared by the tests that do not restart it."""
     base = tmp_path_factory.mktemp("serve")
