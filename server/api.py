@@ -269,6 +269,32 @@ def landings_csv(session_id: SessionId, rt: RuntimeDep) -> Response:
     )
 
 
+def contacts_csv_text(frames: list[tuple[int, float, list[dict[str, Any]]]]) -> str:
+    """The recorded contact stream in the simulator's frames.csv layout (one row per foot per
+    frame; a frame with no foot gets one row with the foot columns empty), then foot_id."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["frame", "t_s", "foot", "x_mm", "y_mm", "z_mm", "in_contact", "foot_id"])
+    for frame, t_s, feet in frames:
+        if not feet:
+            writer.writerow([frame, f"{t_s:.4f}", "", "", "", "", "", ""])
+        for f in feet:
+            writer.writerow([frame, f"{t_s:.4f}", f["side"] or "unknown", f["x_mm"], f["y_mm"], f["z_mm"],
+                             int(f["in_contact"]), f["id"]])  # fmt: skip
+    return out.getvalue()
+
+
+@router.get("/sessions/{session_id}/contacts.csv", response_class=CsvResponse)
+def contacts_csv(session_id: SessionId, rt: RuntimeDep) -> Response:
+    _get_record(rt, session_id)
+    assert rt.store is not None
+    return Response(
+        contacts_csv_text(rt.store.contact_frames(session_id)),
+        media_type="text/csv; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="session-{session_id}-contacts.csv"'},
+    )
+
+
 @router.get("/sessions/{session_id}/summary.json", response_model=SummaryOut)
 def summary_json(session_id: SessionId, rt: RuntimeDep) -> SummaryOut:
     record = _get_record(rt, session_id)

@@ -85,9 +85,16 @@ class Subscriber:
         if not self._queue:
             self._progress_s = now_s  # nothing pending: the reader is keeping up
         if len(self._queue) >= self.maxsize:
-            # Full: a reader that is merely slow loses old snapshots; one that has taken nothing
-            # for stall_s while messages waited, or whose queue holds only events, is stuck.
-            if now_s - self._progress_s > self.stall_s or not self._drop_oldest_droppable():
+            # Full: a reader that is merely slow loses old snapshots (or this one, when only events
+            # wait); one that has taken nothing for stall_s while messages waited, or that has no
+            # room left for an event, is stuck.
+            if now_s - self._progress_s > self.stall_s:
+                self._stall()
+                return
+            if not self._drop_oldest_droppable():
+                if mtype in DROPPABLE_TYPES:
+                    self.dropped += 1
+                    return
                 self._stall()
                 return
         self._queue.append(message)

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
-from server.messages import contacts_message, landing_message, session_message
+from server.messages import contacts_message, dumps, landing_message, session_message
 from server.metrics import RateMeter, RollingStats, StageTimings
 from server.sources import Frame, Pacer, Source, SourceUnavailable, frame_problem
 from server.storage import SessionRecord, SessionStore
@@ -202,8 +202,11 @@ class FrameProcessor:
         fps: float,
         default_foot_size_mm: float,
         figures_interval_s: float = 1.0,
+        record_contacts: bool = False,
     ) -> None:
         self.slot = slot
+        self.record_contacts = record_contacts
+        self._recorded: list[tuple[int, float, str]] = []  # contacts of the open session, not yet stored
         self.timings = timings
         self.store = store
         self.deliver = deliver
@@ -297,8 +300,22 @@ class FrameProcessor:
                 self.failed_frames += 1
                 self.last_failure = f"frame {frame.index}: {type(exc).__name__}: {exc}"
                 log.exception("frame %d failed", frame.index)
+        self._flush_contacts()
+
+    def _flush_contacts(self) -> None:
+        record = self._active.record if self._active else None
+        if not self._recorded or record is None:
+            self._recorded.clear()
+            return
+        try:
+            self.store.add_contact_frames(record.id, self._recorded)
+        except Exception as exc:  # the contact record is a convenience: never stop the loop for it
+            self.storage_error = f"contact record: {type(exc).__name__}: {exc}"
+            log.error("contacts not recorded: %s", exc)
+        self._recorded = []
 
     def _begin(self, request: SessionRequest, t_s: float) -> None:
+        self._flush_contacts()  # the previous session's last second
         self._active = request
         request.applied.set()
         record = request.record
@@ -366,6 +383,10 @@ class FrameProcessor:
         self.timings.add_ns("analytics", after_analytics - after_estimate)
 
         messages = [contacts_message(frame.index, t_s, feet, frame.capture_ns)]
+        if self.record_contacts and record is not None:
+            self._recorded.append((frame.index, t_s, dumps(messages[0]["feet"])))
+            if len(self._recorded) >= 2 * self.fps:
+                self._flush_contacts()
         new_landing = False
         for landing in landings:
             messages.extend(self._landing(record, landing))

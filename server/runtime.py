@@ -120,6 +120,7 @@ class Runtime:
             fps=settings.source.fps,
             default_foot_size_mm=settings.session.default_foot_size_mm,
             figures_interval_s=settings.session.figures_interval_s,
+            record_contacts=settings.session.record_contacts,
         )  # fmt: skip
         self.live = LiveLoop(runner, processor, timings)
         self.live.start()

@@ -40,6 +40,13 @@ CREATE TABLE IF NOT EXISTS landings (
     data        TEXT NOT NULL,
     PRIMARY KEY (session_id, idx)
 );
+CREATE TABLE IF NOT EXISTS contact_frames (
+    session_id  INTEGER NOT NULL REFERENCES sessions(id),
+    frame       INTEGER NOT NULL,
+    t_s         REAL NOT NULL,
+    feet        TEXT NOT NULL
+);
+CREATE INDEX IF NOT EXISTS contact_frames_by_session ON contact_frames(session_id, t_s);
 CREATE UNIQUE INDEX IF NOT EXISTS one_open_session ON sessions(state) WHERE state = 'open';
 """
 
@@ -191,6 +198,30 @@ class SessionStore:
                 "SELECT data FROM landings WHERE session_id = ? ORDER BY idx", (session_id,)
             ).fetchall()
         return [json.loads(r[0]) for r in rows]
+
+    # -- the raw contact stream (for replay) -----------------------------------------------------
+
+    def add_contact_frames(self, session_id: int, frames: list[tuple[int, float, str]]) -> None:
+        """Append (frame, t_s, feet JSON) rows in one transaction (called about once a second)."""
+        with self._lock:
+            self._db.execute("BEGIN")
+            try:
+                self._db.executemany(
+                    "INSERT INTO contact_frames (session_id, frame, t_s, feet) VALUES (?, ?, ?, ?)",
+                    [(session_id, f, t, feet) for f, t, feet in frames],
+                )
+                self._db.execute("COMMIT")
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+
+    def contact_frames(self, session_id: int) -> list[tuple[int, float, list[dict[str, Any]]]]:
+        """The session's recorded contacts messages as (frame, t_s, feet), in time order."""
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT frame, t_s, feet FROM contact_frames WHERE session_id = ? ORDER BY t_s", (session_id,)
+            ).fetchall()
+        return [(r[0], r[1], json.loads(r[2])) for r in rows]
 
     def integrity_ok(self) -> bool:
         with self._lock:

@@ -59,8 +59,19 @@ def test_a_full_queue_loses_snapshots_never_events(kinds, maxsize):
     assert [m["index"] for m in got if m["type"] == "landing"] == sent_landings
     frames = [m["frame"] for m in got if m["type"] == "contacts"]
     assert frames == sorted(frames)  # order kept
-    if kinds and not kinds[-1]:
-        assert frames[-1] == len(kinds) - 1  # the newest snapshot always survives
+    if kinds and not kinds[-1] and len(sent_landings) < maxsize:
+        assert frames[-1] == len(kinds) - 1  # the newest snapshot survives while there is room
+
+
+def test_a_snapshot_meeting_a_queue_full_of_events_is_dropped_not_a_stall():
+    bus = MessageBus(clock=Clock())
+    sub = bus.subscribe(maxsize=4, stall_s=1e9)
+    for i in range(4):
+        bus.publish(landing(i))
+    bus.publish(contacts(9))
+    assert not sub.stalled and sub.dropped == 1
+    bus.publish(landing(4))  # but an event with no room left: the reader is stuck
+    assert sub.stalled
 
 
 def test_a_reader_that_takes_nothing_for_stall_s_is_stalled():

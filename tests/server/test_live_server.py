@@ -88,9 +88,17 @@ def test_session_landings_streamed_equal_stored_and_exported(serve, tmp_path):
                 stored = (await http.get(f"/api/sessions/{session['id']}/landings.json")).json()
                 text = (await http.get(f"/api/sessions/{session['id']}/landings.csv")).text
                 summary = (await http.get(f"/api/sessions/{session['id']}/summary.json")).json()
-        return session, stored, text, summary
+                contacts = (await http.get(f"/api/sessions/{session['id']}/contacts.csv")).text
+        return session, stored, text, summary, contacts
 
-    session, stored, text, summary = asyncio.run(client())
+    session, stored, text, summary, contacts = asyncio.run(client())
+    # The raw contact stream was recorded: every processed frame of the session, frames.csv layout.
+    contact_rows = list(csv.DictReader(io.StringIO(contacts)))
+    assert contacts.splitlines()[0] == "frame,t_s,foot,x_mm,y_mm,z_mm,in_contact,foot_id"
+    recorded_frames = sorted({int(r["frame"]) for r in contact_rows})
+    status = httpx.get(server.http + "/api/status").json()
+    assert len(recorded_frames) == status["processed_frames"]  # frames flowed only once the session was open
+    assert {r["foot"] for r in contact_rows if r["foot"]} <= {"left", "right", "unknown"}
     assert len(streamed) == len(stream.landings) == 8
     assert [m["index"] for m in streamed] == list(range(1, 9))
     assert stored["landings"] == streamed
