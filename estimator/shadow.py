@@ -31,7 +31,7 @@ class ShadowParams:
     """Tunables of the shadow finder (all have a physical reading, see the module docstring)."""
 
     contact_ratio: float = 0.55      # candidate pixel: red < ratio * lit level
-    max_core_ratio: float = 0.40     # a contact's core is at least this dark
+    max_core_ratio: float = 0.30     # a contact transmits <= ~0.2 of the light; a shadow above it more
     min_area_px: float = 40.0        # smaller blobs are noise or a toe at the rim
     min_lit_level: float = 30.0      # below this the mat is not lit: nothing can be seen
     envelope_kernel_px: int = 120    # wider than any contact's width in the image
