@@ -4,7 +4,9 @@ The baseline is the paper's chain with the whole binary image undistorted (remap
 frame, as Section II-B describes; paper mode undistorts only contour points; the default mode
 works on a subsampled grid of the mat region and looks at full resolution only around shadows.
 All three run in the same process on the same frames, interleaved frame by frame so that a busy
-machine slows them alike. Prints median and p99 ms per frame and the ratios.
+machine slows them alike. Prints median and p99 ms per frame and the ratios, both as wall-clock
+time and as the thread's CPU time (which a shared, overloaded machine inflates far less: it
+counts only the time this thread actually ran on a core).
 
     nice taskset -c 1 .venv/bin/python bench/estimator.py [--capture DIR --camera camera.json]
         [--frames 1000] [--distinct 60]
@@ -80,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
                               EstimatorSettings(paper_undistort="image")),
     }
     times = {name: np.zeros(args.frames) for name in paths}
+    cpu = {name: np.zeros(args.frames) for name in paths}
     found = dict.fromkeys(paths, 0)
     for est in paths.values():  # warm-up: mat region, buffers, caches
         for f in frames[:5]:
@@ -87,20 +90,31 @@ def main(argv: list[str] | None = None) -> int:
     for i in range(args.frames):
         frame = frames[i % len(frames)]
         for name, est in paths.items():
+            c0 = time.thread_time_ns()
             t0 = time.perf_counter_ns()
             result = est.process(frame)
             times[name][i] = (time.perf_counter_ns() - t0) / 1e6
+            cpu[name][i] = (time.thread_time_ns() - c0) / 1e6
             found[name] += bool(result.contacts)
     print(f"{args.frames} frames per path ({len(frames)} distinct, 640x480), "
           f"cv2 threads {args.opencv_threads}")
-    print(f"{'path':<10} {'median ms':>10} {'p99 ms':>8} {'frames with contact':>20}")
-    med = {}
+    try:
+        import os
+
+        print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    except OSError:
+        pass
+    print(f"{'path':<10} {'wall median':>12} {'wall p99':>9} {'cpu median':>11} {'cpu p99':>8} "
+          f"{'frames with contact':>20}")
+    med, cmed = {}, {}
     for name, t in times.items():
-        med[name] = float(np.median(t))
-        print(f"{name:<10} {med[name]:>10.3f} {np.percentile(t, 99):>8.3f} {found[name]:>20}")
-    print(f"baseline / default = {med['baseline'] / med['default']:.1f}x; "
-          f"paper / default = {med['paper'] / med['default']:.1f}x; "
-          f"baseline / paper = {med['baseline'] / med['paper']:.1f}x")
+        med[name], cmed[name] = float(np.median(t)), float(np.median(cpu[name]))
+        print(f"{name:<10} {med[name]:>9.3f} ms {np.percentile(t, 99):>6.3f} ms "
+              f"{cmed[name]:>8.3f} ms {np.percentile(cpu[name], 99):>5.3f} ms {found[name]:>20}")
+    for label, m in (("wall", med), ("cpu", cmed)):
+        print(f"{label}: baseline / default = {m['baseline'] / m['default']:.1f}x; "
+              f"paper / default = {m['paper'] / m['default']:.1f}x; "
+              f"baseline / paper = {m['baseline'] / m['paper']:.1f}x")
     return 0
 
 
