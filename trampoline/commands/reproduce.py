@@ -42,7 +42,10 @@ def run(args: argparse.Namespace) -> int:
     from trampoline.reproduction import ReproductionConfig, run_reproduction
 
     command = "trampoline reproduce"
-    defaults = {"frames_per_reference": 70, "fit_frames_per_reference": 20, "boards": 30}
+    if args.camera is not None:
+        command += f" --camera {args.camera}"
+    defaults = {"frames_per_reference": 70, "fit_frames_per_reference": 20, "boards": 30, "seed": 0,
+                "unseen_seed": 1, "unseen_rotation_deg": 20.0, "methods": "paper,default"}
     for name, default in defaults.items():
         if getattr(args, name) != default:
             command += f" --{name.replace('_', '-')} {getattr(args, name)}"
