@@ -144,13 +144,13 @@ class Estimator:
         t1 = time.perf_counter_ns()
         xyz = self.locate_all(ms)
         contacts = []
-        for m, p in zip(ms, xyz, strict=True):
+        lens_depth = self.correction.mat_distance_mm
+        for m, (x, y, z) in zip(ms, xyz.tolist(), strict=True):
             # Failed geometry, or a contact at or below the lens (e.g. the paper's whole-image
             # threshold splitting a frame of sensor noise): no foot can be there.
-            if not np.all(np.isfinite(p)) or p[2] >= self.correction.mat_distance_mm:
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)) or z >= lens_depth:
                 continue
-            contacts.append(Contact(float(p[0]), float(p[1]), max(float(p[2]), 0.0), m.area_px,
-                                    m.confidence, m.ellipse))
+            contacts.append(Contact(x, y, max(z, 0.0), m.area_px, m.confidence, m.ellipse))
         t2 = time.perf_counter_ns()
         return FrameEstimate(tuple(contacts), {"measure": t1 - t0, "locate": t2 - t1})
 
