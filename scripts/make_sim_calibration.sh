@@ -34,5 +34,32 @@ t fit-correction "$work/fit" --camera "$work/camera.json" --method paper -o "$wo
 t simulate capture "$work/check" --positions "$positions" --frames-per-position 3 --seed 103
 t estimate "$work/check" --camera "$work/camera.json" --correction "$work/correction.json" -o "$work/check.csv"
 t evaluate "$work/check" "$work/check.csv" | tail -3
+# And as the server uses them: the simulated jumper (foot-shaped soles, deeper presses than the jig's
+# 90 mm) through Estimator.with_contact_size(foot length), every 3rd of 900 live frames.
+nice "$py" - "$work" <<'PY'
+import sys
+import numpy as np
+from estimator.evaluation import evaluate
+from estimator.pipeline import Estimator
+from simulator.live import SimulatedTrampoline
+from trampoline.calibration_files import load_camera, load_correction
+work = sys.argv[1]
+sim = SimulatedTrampoline(seed=3)
+foot = sim.scene.feet.foot_length_mm
+est = Estimator(load_camera(f"{work}/camera.json"), load_correction(f"{work}/correction.json")).with_contact_size(foot)
+tf, tx, ef, ex = [], [], [], []
+for i in range(900):
+    fr = sim.next_frame()
+    if i % 3:
+        continue
+    feet = [(t.x_mm, t.y_mm, t.z_mm) for t in fr.truth if t.in_contact] or [(np.nan,) * 3]
+    tf += [i] * len(feet); tx += feet
+    got = [(c.x_mm, c.y_mm, c.z_mm) for c in est.process(fr.image).contacts] or [(np.nan,) * 3]
+    ef += [i] * len(got); ex += got
+ev = evaluate(np.array(tf), np.array(tx), np.array(ef), np.array(ex), reference_tolerance_mm=1e9)
+p = ev.pooled
+print(f"jumper check (foot {foot:g} mm): RMSE X {p.x:.2f} Y {p.y:.2f} Z {p.z:.2f} 3-D {p.d3:.2f} mm; "
+      f"misses {ev.misses} of {ev.truth_contacts}; extra contacts {ev.extras}")
+PY
 cp "$work/camera.json" "$work/correction.json" "$work/correction-paper.json" "$out/"
 echo "wrote $out/camera.json $out/correction.json $out/correction-paper.json"
