@@ -23,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--device-id", metavar="ID", help="this trampoline's name on WebSocket and Zenoh")
     p.add_argument("--data-dir", metavar="DIR", help="folder of the database, token and uploaded files")
     p.add_argument("--config", metavar="FILE", type=Path, help="a configuration file like config/trampoline.toml")
-    p.add_argument("--fast", action="store_true", help="video files: as fast as the estimator goes, not at their frame rate")
+    p.add_argument("--fast", action="store_true", help="video files and the simulator: as fast as the estimator goes (no frame dropped), not at their frame rate")
     p.add_argument("--loop", action="store_true", help="video files: start again at the end")
     z = p.add_argument_group("Zenoh")
     z.add_argument("--zenoh-connect", metavar="ENDPOINT", action="append", help="e.g. tcp/192.168.1.2:7447 (repeatable)")
