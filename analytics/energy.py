@@ -3,7 +3,7 @@ docs/analytics.md)."""
 
 from __future__ import annotations
 
-from analytics.landings import G_M_S2
+G_M_S2 = 9.80665  # standard gravity
 
 # 1 MET = 1 kcal per kg per hour = 4184 J / 3600 s per kg.
 WATTS_PER_KG_PER_MET = 4184.0 / 3600.0
@@ -17,6 +17,13 @@ def jump_work_j_per_kg(jump_height_mm: float, muscle_efficiency: float) -> float
     """Metabolic energy of one jump per kg of body mass: the positive work of lifting the centre
     of mass by the jump height (g h) divided by the efficiency of positive muscular work."""
     return G_M_S2 * max(0.0, jump_height_mm) / 1000.0 / muscle_efficiency
+
+
+def jump_met(jump_height_mm: float, cycle_s: float, muscle_efficiency: float, rest_met: float) -> float:
+    """Intensity of one jump: the session's MET formula over that jump's own cycle, i.e. its
+    energy (``jump_work_j_per_kg``) spent at its rate, one jump per ``cycle_s`` (the launching
+    contact plus the flight, touchdown to touchdown)."""
+    return met(jump_work_j_per_kg(jump_height_mm, muscle_efficiency), cycle_s, rest_met)
 
 
 def met(work_j_per_kg: float, seconds: float, rest_met: float) -> float:

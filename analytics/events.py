@@ -42,7 +42,12 @@ class Landing:
     that launched the jump which ends in this landing (touchdown to take-off of the previous
     contact phase), ``flight_time_s`` that jump's flight, ``jump_height_mm`` = g t^2 / 8 of it,
     ``rsi`` = jump height (m) / contact time (s). None where not measured (the stream began inside
-    that contact). ``jump_index`` counts landings from 1. ``foot_ids`` and ``sides`` name the feet
+    that contact). ``flight_measured`` is False when the stream had a hole (dropped or lost frames)
+    in that flight long enough to hide a contact phase (``max_flight_gap_s``): the landing still
+    counts, but its flight time, jump height, RSI and intensity are then None.
+    ``intensity_met`` is this jump's intensity in METs: the session's intensity formula over the
+    jump's own cycle (its energy g h / efficiency spent in launching contact + flight); None where
+    the height or the contact time is not known. ``jump_index`` counts landings from 1. ``foot_ids`` and ``sides`` name the feet
     (left first); ``left_depth_mm`` / ``right_depth_mm`` the peak depth under each known side.
     ``peak_measured`` is False when the estimator lost the feet at the bottom: the time and frame
     are then predicted from the bounce before (touchdown + half its contact time) and
@@ -57,8 +62,8 @@ class Landing:
     feet: int
     foot_ids: tuple[int, ...]
     contact_time_s: float | None
-    flight_time_s: float
-    jump_height_mm: float
+    flight_time_s: float | None
+    jump_height_mm: float | None
     rsi: float | None
     jump_index: int
     sides: tuple[str | None, ...] = ()
@@ -67,6 +72,8 @@ class Landing:
     touchdown_t_s: float | None = None
     emitted_frame: int | None = None
     peak_measured: bool = True
+    flight_measured: bool = True
+    intensity_met: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {k: _plain(v) for k, v in asdict(self).items()}

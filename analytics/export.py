@@ -26,6 +26,8 @@ LANDING_COLUMNS = (
     "touchdown_t_s",
     "emitted_frame",
     "peak_measured",
+    "flight_measured",
+    "intensity_met",
 )
 
 
@@ -58,4 +60,6 @@ def landing_row(landing: Landing, t_s: float) -> list[str]:
         _num(L.touchdown_t_s, 4),
         "" if L.emitted_frame is None else str(L.emitted_frame),
         "1" if L.peak_measured else "0",
+        "1" if L.flight_measured else "0",
+        _num(L.intensity_met, 2),
     ]

@@ -6,11 +6,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from analytics.energy import G_M_S2, jump_met
 from analytics.events import Landing
 from analytics.feet import TrackedContact
 from analytics.settings import AnalyticsSettings
-
-G_M_S2 = 9.80665  # standard gravity
 
 
 def jump_height_mm(flight_time_s: float) -> float:
@@ -52,6 +51,8 @@ class _Phase:
     final_checked: int = -1  # the peak whose last chance (N frames after it) has been taken
     emitted: bool = False
     foot_first_t: dict[int, float] = field(default_factory=dict)
+    holes_at_start_s: float = 0.0  # the detector's hole total up to the first loaded frame
+    holes_at_last_s: float = 0.0  # ... up to the latest loaded frame
 
     def touchdown_t(self) -> float | None:
         """Sub-frame touchdown: the depth of the first two samples extrapolated back to zero."""
@@ -81,6 +82,7 @@ class _Phase:
 class _Contact:
     touchdown_t: float | None
     takeoff_t: float
+    holes_s: float  # the detector's hole total up to this contact's last loaded frame
 
 
 class LandingDetector:
@@ -93,6 +95,12 @@ class LandingDetector:
     ``min_excursion_mm`` deeper than where it began. The landing is the deepest sample, confirmed
     once depth has come back up ``turn_mm`` over ``confirm_frames`` frames, and at the latest
     ``max_delay_frames`` frames after it.
+
+    A *hole* is a time longer than ``max_flight_gap_s`` between two consecutive frames fed (frames
+    dropped or lost). A flight (from the previous contact's last loaded frame to this phase's first)
+    with a hole in it may hide a whole contact phase: its landing is still emitted, with
+    ``flight_measured`` False and no flight time, height, RSI or intensity; the flight-length
+    bounds then apply to the part of the flight that was seen.
     """
 
     def __init__(self, settings: AnalyticsSettings) -> None:
@@ -102,6 +110,7 @@ class LandingDetector:
         self._last_t: float | None = None
         self._dt: float | None = None  # the latest frame period
         self._count = 0
+        self._holes_s = 0.0  # total time of the holes in the stream so far (only ever grows)
         # foot id -> (depth, consecutive loaded frames, last loaded frame)
         self._runs: dict[int, tuple[float, int, int]] = {}
         # foot id -> its last accepted (frame, depth) samples and how many in a row were refused
@@ -124,9 +133,12 @@ class LandingDetector:
         plausible = self._plausible(frame, loaded)
         complete = self._complete(frame, plausible) and len(plausible) == len(loaded)
         phase = self._phase
+        if self._last_t is not None and t_s - self._last_t > s.max_flight_gap_s:
+            self._holes_s += t_s - self._last_t
         if loaded:
             if phase is None:
-                phase = self._phase = _Phase(prev_t=self._last_t)
+                phase = self._phase = _Phase(prev_t=self._last_t, holes_at_start_s=self._holes_s)
+            phase.holes_at_last_s = self._holes_s
             phase.next_t = None
             phase.empty_s = 0.0
             phase.last_loaded_t = t_s
@@ -223,7 +235,7 @@ class LandingDetector:
     def _close(self, phase: _Phase) -> None:
         if len(phase.samples) < max(1, self._s.min_contact_frames):
             return  # a blip: the flight goes on
-        self._last_contact = _Contact(phase.touchdown_t(), phase.takeoff_t())
+        self._last_contact = _Contact(phase.touchdown_t(), phase.takeoff_t(), phase.holes_at_last_s)
 
     def _confirm(self, phase: _Phase, frame: int) -> Landing | None:
         s = self._s
@@ -262,11 +274,12 @@ class LandingDetector:
         if touchdown is None:
             return None
         flight = touchdown - prev.takeoff_t
-        if not 0.5 * s.min_flight_s <= flight <= s.max_flight_s:
+        hidden = phase.holes_at_start_s - prev.holes_s  # hole time inside this flight
+        if not (0.5 * s.min_flight_s <= flight and flight - hidden <= s.max_flight_s):
             return None
         phase.emitted = True
         self._count += 1
-        return self._landing(phase, prev, touchdown, flight, frame, blind)
+        return self._landing(phase, prev, touchdown, None if hidden > 0 else flight, frame, blind)
 
     def _unseen_bottom(self, phase: _Phase, peak: _Sample) -> tuple[float, int] | None:
         """(time, frame) of the bottom predicted from the bounce before, when the measured peak
@@ -290,7 +303,7 @@ class LandingDetector:
         return t_pred, f_pred
 
     def _landing(
-        self, phase: _Phase, prev: _Contact, touchdown: float, flight: float, frame: int,
+        self, phase: _Phase, prev: _Contact, touchdown: float, flight: float | None, frame: int,
         blind: tuple[float, int] | None = None,
     ) -> Landing:
         s = self._s
@@ -326,7 +339,12 @@ class LandingDetector:
         x_mm = sum(x.x * x.depth for x in whole) / w
         y_mm = sum(x.y * x.depth for x in whole) / w
         contact = None if prev.touchdown_t is None else prev.takeoff_t - prev.touchdown_t
-        height = jump_height_mm(flight)
+        height = rsi = intensity = None
+        if flight is not None:
+            height = jump_height_mm(flight)
+            if contact:
+                rsi = (height / 1000.0) / contact
+                intensity = jump_met(height, contact + flight, s.muscle_efficiency, s.rest_met)
         by_side = {side.get(f): foot_depth[f] for f in feet if side.get(f) is not None}
         if blind is not None:
             t_peak = blind[0]
@@ -341,7 +359,7 @@ class LandingDetector:
             contact_time_s=contact,
             flight_time_s=flight,
             jump_height_mm=height,
-            rsi=None if not contact else (height / 1000.0) / contact,
+            rsi=rsi,
             jump_index=self._count,
             sides=tuple(side.get(f) for f in feet),
             left_depth_mm=by_side.get("left"),
@@ -349,4 +367,6 @@ class LandingDetector:
             touchdown_t_s=touchdown,
             emitted_frame=frame,
             peak_measured=blind is None,
+            flight_measured=flight is not None,
+            intensity_met=intensity,
         )

@@ -123,7 +123,10 @@ class SessionTracker:
             self.start_t_s = landing.t_s
         self._landings.append(landing)
         self._t.append(landing.t_s)
-        w = energy.jump_work_j_per_kg(landing.jump_height_mm, self.settings.muscle_efficiency)
+        # a jump whose height was not measured (a hole in its flight) adds no work: an estimate
+        # low by that jump rather than a guess
+        h = landing.jump_height_mm
+        w = 0.0 if h is None else energy.jump_work_j_per_kg(h, self.settings.muscle_efficiency)
         self._work.append((self._work[-1] if self._work else 0.0) + w)
 
     def figures(self, now_t_s: float) -> SessionFigures:
@@ -148,9 +151,12 @@ class SessionTracker:
         kcal = None if self.weight_kg is None else energy.kcal(self.weight_kg, duration, work_total, s.rest_met)
 
         t = np.array([x.t_s for x in lands], float)
-        h = np.array([x.jump_height_mm for x in lands], float)
         d = np.array([x.depth_mm for x in lands], float)
-        f = np.array([x.flight_time_s for x in lands], float)
+        # flights with a hole in the stream have no time or height: left out of those figures
+        flown = [x for x in lands if x.flight_time_s is not None and x.jump_height_mm is not None]
+        tf = np.array([x.t_s for x in flown], float)
+        h = np.array([x.jump_height_mm for x in flown], float)
+        f = np.array([x.flight_time_s for x in flown], float)
         ct = [x.contact_time_s for x in lands if x.contact_time_s is not None]
         rsi = [x.rsi for x in lands if x.rsi is not None]
         xy = np.array([[x.x_mm, x.y_mm] for x in lands], float).reshape(-1, 2)
@@ -178,9 +184,14 @@ class SessionTracker:
         ]
 
         # rhythm intervals: from a landing straight into the next jump (the next landing was
-        # launched by a bounce, not by standing, and came soon enough)
+        # launched by a bounce, not by standing, came soon enough, and no hole in the stream may
+        # have hidden a landing between the two)
         bounced = np.array(
-            [x.contact_time_s is not None and x.contact_time_s <= s.max_bounce_contact_s for x in lands[1:]], bool
+            [
+                x.contact_time_s is not None and x.contact_time_s <= s.max_bounce_contact_s and x.flight_measured
+                for x in lands[1:]
+            ],
+            bool,
         )
         iv = np.diff(t)
         keep = (iv > 0) & (iv <= s.max_interval_s) & bounced
@@ -205,10 +216,10 @@ class SessionTracker:
             jump_count=n,
             jumps_per_min=60.0 * n / duration if duration > 0 else 0.0,
             jumps_per_min_rolling=rolling_rate,
-            mean_jump_height_mm=float(h.mean()) if n else None,
-            best_jump_height_mm=float(h.max()) if n else None,
+            mean_jump_height_mm=float(h.mean()) if len(h) else None,
+            best_jump_height_mm=float(h.max()) if len(h) else None,
             mean_peak_depth_mm=float(d.mean()) if n else None,
-            mean_flight_time_s=float(f.mean()) if n else None,
+            mean_flight_time_s=float(f.mean()) if len(f) else None,
             mean_contact_time_s=float(np.mean(ct)) if ct else None,
             mean_rsi=float(np.mean(rsi)) if rsi else None,
             intensity_met=live_met,
@@ -233,7 +244,7 @@ class SessionTracker:
             target_bpm=self.target_bpm,
             bpm_error=bpm_err,
             on_beat_pct=on_beat,
-            flight_time_slope_s_per_min=_slope_per_min(t, f),
+            flight_time_slope_s_per_min=_slope_per_min(tf, f),
             depth_slope_mm_per_min=_slope_per_min(t, d),
-            jump_height_slope_mm_per_min=_slope_per_min(t, h),
+            jump_height_slope_mm_per_min=_slope_per_min(tf, h),
         )

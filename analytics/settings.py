@@ -32,6 +32,10 @@ class AnalyticsSettings:
     min_flight_s: float = 0.08  # shorter gaps in the load are drop-outs, not flights
     min_empty_s: float = 0.04  # ... and must hold this much time with no contact at all in view
     max_flight_s: float = 1.2  # longer "flights" are an empty mat (stepping on is no landing)
+    # a flight in which two processed frames lie further apart than this (frames dropped by the
+    # live loop, lost video) may hide a whole contact phase: its time, height and RSI are not
+    # measured. Below the shortest bounce contact on a trampoline (~0.15 s), 9 frames at 90 fps.
+    max_flight_gap_s: float = 0.1
     min_peak_depth_mm: float = 20.0  # a landing presses the mat at least this deep
     min_excursion_mm: float = 12.0  # ... and at least this much deeper than where the phase began
     min_contact_frames: int = 3  # loaded frames up to the emission (shorter blips are noise)
@@ -65,6 +69,8 @@ class AnalyticsSettings:
             raise ValueError(
                 f"analytics.max_flight_s: {self.max_flight_s!r} must exceed min_flight_s {self.min_flight_s!r}"
             )
+        if self.max_flight_gap_s <= 0:
+            raise ValueError(f"analytics.max_flight_gap_s: {self.max_flight_gap_s!r} must be > 0")
         if not 0 < self.position_alpha <= 1:
             raise ValueError(f"analytics.position_alpha: {self.position_alpha!r} must be in (0, 1]")
         if not 0 < self.muscle_efficiency <= 1:
