@@ -132,7 +132,7 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
         seg = pts[starts[i] : ends[i]]
         if seg.shape[0] < 5:
             continue
-        mean = seg.mean(axis=0)
+        mean = seg.sum(axis=0) / seg.shape[0]
         q = seg - mean
         scale = 1000.0 / max(float(np.abs(q).max()), 1e-12)
         q32 = (q * scale).astype(np.float32)

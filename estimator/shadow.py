@@ -239,7 +239,7 @@ class ShadowFinder:
         lit = cv2.mean(ratio, mask=ring)[0]
         flat = ratio[::2, ::2].ravel()  # every 4th pixel is plenty for a decile
         k = int(min(max(area // 40, 1), flat.size))
-        core = float(np.partition(flat, k - 1)[:k].mean())
+        core = float(np.partition(flat, k - 1)[:k].sum()) / k
         return core, lit
 
 
@@ -278,4 +278,4 @@ def _iso_outline(contour: np.ndarray, centre: np.ndarray, ratio: np.ndarray, mat
     on_mat = cv2.remap(mat, out.reshape(-1, 1, 2), None, cv2.INTER_NEAREST,
                        borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     ok &= on_mat.ravel() > 0
-    return out[ok], float(ok.mean())
+    return out[ok], float(np.count_nonzero(ok)) / ok.size
