@@ -264,7 +264,9 @@ class PiCameraSource:
         try:
             cam = Picamera2()
             config = cam.create_video_configuration(
-                main={"size": (FRAME_SHAPE[1], FRAME_SHAPE[0]), "format": "BGR888"},
+                # libcamera names formats by little-endian words: "RGB888" is stored B, G, R per
+                # pixel, which is OpenCV's BGR ("BGR888" would be R, G, B).
+                main={"size": (FRAME_SHAPE[1], FRAME_SHAPE[0]), "format": "RGB888"},
                 controls={"FrameRate": self.fps},
                 buffer_count=2,
             )
@@ -284,7 +286,6 @@ class PiCameraSource:
         now = time.monotonic_ns()
         frame_no = self._index
         self._index += 1
-        # "BGR888" in libcamera's naming is stored B,G,R... per pixel as OpenCV expects.
         return Frame(frame_no, (now - self._t0_ns) / 1e9, now, np.ascontiguousarray(image[..., :3]))
 
     def close(self) -> None:
