@@ -144,7 +144,8 @@ def test_abusive_clients_get_errors_or_clear_closes_and_a_good_client_sees_no_ga
             policy = await _policy_close(server.ws)
             oversized = await _oversized_close(server.ws)
             await asyncio.to_thread(wait_for, lambda: server.runtime.hub.closed_too_slow >= 5, 30, "4008s")
-            stuck_codes = await asyncio.gather(*(_close_code(ws, 5) for ws in stuck))
+            # Generous: the client must first read what the kernel and uvicorn had buffered for it.
+            stuck_codes = await asyncio.gather(*(_close_code(ws, 30) for ws in stuck))
             await reader
         for ws in stuck:
             await ws.close()
