@@ -218,6 +218,8 @@ class CameraSource(_OpenCVSource):
 
         cap = cv2.VideoCapture(self.target, cv2.CAP_V4L2)
         if cap.isOpened():
+            # Uncompressed 640x480 at 90 fps exceeds USB 2; most UVC cameras reach it in MJPG.
+            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"MJPG"))
             cap.set(cv2.CAP_PROP_FRAME_WIDTH, FRAME_SHAPE[1])
             cap.set(cv2.CAP_PROP_FRAME_HEIGHT, FRAME_SHAPE[0])
             cap.set(cv2.CAP_PROP_FPS, self.fps)
