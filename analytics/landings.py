@@ -100,7 +100,8 @@ class LandingDetector:
     dropped or lost). A flight (from the previous contact's last loaded frame to this phase's first)
     with a hole in it may hide a whole contact phase: its landing is still emitted, with
     ``flight_measured`` False and no flight time, height, RSI or intensity; the flight-length
-    bounds then apply to the part of the flight that was seen.
+    bounds then apply to the part of the flight that was seen. A contact phase with a hole inside
+    has no known contact time (the next landing's ``contact_time_s`` is None).
     """
 
     def __init__(self, settings: AnalyticsSettings) -> None:
@@ -235,7 +236,9 @@ class LandingDetector:
     def _close(self, phase: _Phase) -> None:
         if len(phase.samples) < max(1, self._s.min_contact_frames):
             return  # a blip: the flight goes on
-        self._last_contact = _Contact(phase.touchdown_t(), phase.takeoff_t(), phase.holes_at_last_s)
+        # a hole inside the phase may hide a flight and another contact: its length is not known
+        touchdown = phase.touchdown_t() if phase.holes_at_last_s == phase.holes_at_start_s else None
+        self._last_contact = _Contact(touchdown, phase.takeoff_t(), phase.holes_at_last_s)
 
     def _confirm(self, phase: _Phase, frame: int) -> Landing | None:
         s = self._s

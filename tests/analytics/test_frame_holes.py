@@ -62,6 +62,21 @@ def test_short_drops_keep_flights_measured_and_the_threshold_is_a_setting():
         AnalyticsSettings(max_flight_gap_s=0)
 
 
+def test_a_hole_inside_a_contact_leaves_the_next_contact_time_unknown():
+    depths = hops(4)
+    frames = two_feet(depths)
+    clean = [L for _, L in run(frames)]
+    k0 = phase_starts(depths)[2]
+    got = run_dropping(frames, set(range(k0 + 5, k0 + 15)))  # 0.12 s lost inside a bounce (its peak too)
+    assert len(got) == len(clean)
+    others = [L.frame for L in clean if not k0 <= L.frame <= k0 + 22]
+    assert [L.frame for L in got if not k0 <= L.frame <= k0 + 22] == others
+    nxt = next(L for L in got if L.frame > k0 + 22)
+    assert nxt.contact_time_s is None and nxt.rsi is None and nxt.intensity_met is None
+    assert nxt.flight_measured and nxt.jump_height_mm == pytest.approx(jump_height_mm(nxt.flight_time_s))
+    assert all(L.contact_time_s is not None for L in got[1:] if L is not nxt)
+
+
 def test_a_hole_does_not_turn_stepping_onto_the_mat_into_a_landing():
     # an empty mat for 2 s, a hole of 0.3 s in it, then someone steps on: the part of the "flight"
     # that was seen is still longer than any flight
