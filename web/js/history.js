@@ -111,18 +111,18 @@ function showSummary(id, session, summary, landings) {
     }),
   );
 
-  // Intensity per landing when the landings carry it; otherwise the landing's peak depth, which
-  // is what the mat feels (force grows with deflection) and is labelled as such.
-  const hasIntensity = rows.some((l) => typeof l.intensity === "number");
+  // Each landing's intensity_met (that jump's MET, docs/analytics.md); landings stored before it
+  // existed fall back to the peak depth, which is what the mat feels, labelled as such.
+  const hasIntensity = rows.some((l) => typeof l.intensity_met === "number");
   $("intensity-title").textContent = hasIntensity ? "Intensity over time" : "Intensity: peak depth over time";
   chartOrEmpty($("chart-intensity"), rows.length, () =>
     lineChart($("chart-intensity"), {
       series: [
         hasIntensity
-          ? { label: "intensity", colour: "#ff5a5a" }
+          ? { label: "intensity", unit: "MET", colour: "#ff5a5a" }
           : { label: "peak depth", unit: "mm", colour: "#ff5a5a" },
       ],
-      data: [t, rows.map((l) => (hasIntensity ? l.intensity : l.depth_mm) ?? null)],
+      data: [t, rows.map((l) => (hasIntensity ? l.intensity_met : l.depth_mm) ?? null)],
       xLabel: "session time (s)",
     }),
   );
