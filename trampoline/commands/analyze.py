@@ -10,7 +10,9 @@ Run the estimator and the jump analytics (the same code as the live server) over
 a video and write landings.csv: header frame,t_s,x_mm,y_mm,depth_mm,feet then jump_index,
 t_peak_s (sub-frame time of the peak), contact_time_s, flight_time_s, jump_height_mm, rsi,
 foot_ids, sides, left_depth_mm, right_depth_mm, touchdown_t_s, emitted_frame, peak_measured
-(0 when the bottom was predicted, the estimator having lost the feet there). One row per
+(0 when the bottom was predicted, the estimator having lost the feet there), flight_measured
+(0 when frames were missing during the flight: its time, height, RSI are empty) and
+intensity_met (that jump's intensity in METs). Unknown values are empty cells. One row per
 landing; frame is the index in the video (first = 0), t_s = frame / fps. With --json, the
 session figures (docs/analytics.md) go to a JSON file. The fps is the video's own unless --fps
 is given. Thresholds come from the [analytics] section of --config (defaults otherwise).
