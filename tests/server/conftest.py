@@ -79,6 +79,7 @@ class ContactStreamSource:
         fail_after: int | None = None,
         bad_frame_at: int | None = None,
         restart_on_open: bool = False,
+        live: bool = True,
     ) -> None:
         self.frames = frames
         self.fps = fps
@@ -88,6 +89,9 @@ class ContactStreamSource:
         self.fail_after = fail_after
         self.bad_frame_at = bad_frame_at
         self.restart_on_open = restart_on_open  # a reopened device counts frames from 0 again
+        # live False: the capture thread waits for the estimator instead of dropping frames, so
+        # tests that count landings exactly do not depend on the machine's load.
+        self.live = live
         self.opens = 0
         self._pos = 0
         self._next = 0.0

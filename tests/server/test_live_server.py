@@ -55,7 +55,7 @@ def test_session_landings_streamed_equal_stored_and_exported(serve, tmp_path):
     stream, frames, by_frame = jump_stream(8)
     gate = threading.Event()
     estimator = StreamEstimator(by_frame)
-    server = serve(source=ContactStreamSource(frames, rate_hz=400, gate=gate), estimator=estimator)
+    server = serve(source=ContactStreamSource(frames, rate_hz=400, gate=gate, live=False), estimator=estimator)
     streamed: list[dict] = []
 
     async def client():
@@ -132,7 +132,7 @@ def test_failing_source_is_retried_and_recovers(serve):
 def test_a_source_that_restarts_its_frame_count_keeps_the_session_going(serve):
     stream, frames, by_frame = jump_stream(4)
     gate = threading.Event()
-    source = ContactStreamSource(frames, rate_hz=400, gate=gate, fail_after=150, restart_on_open=True)
+    source = ContactStreamSource(frames, rate_hz=400, gate=gate, fail_after=150, restart_on_open=True, live=False)
     server = serve(source=source, estimator=StreamEstimator(by_frame))
     session = httpx.post(server.http + "/api/sessions", json={"user": "Ada"}).json()
     gate.set()
@@ -233,7 +233,7 @@ def test_stuck_client_is_closed_and_a_fast_one_misses_nothing(serve, tmp_path):
     stream, frames, by_frame = jump_stream(20)
     gate = threading.Event()
     settings = make_settings(tmp_path, server={"client_queue": 16, "client_stall_s": 0.3})
-    server = serve(settings, source=ContactStreamSource(frames, rate_hz=400, gate=gate),
+    server = serve(settings, source=ContactStreamSource(frames, rate_hz=400, gate=gate, live=False),
                    estimator=StreamEstimator(by_frame), send_buffer=4096)
 
     async def clients():
@@ -333,7 +333,8 @@ def test_rest_errors_are_json(serve):
 def test_hello_carries_the_open_session_with_live_figures(serve):
     stream, frames, by_frame = jump_stream(3)
     gate = threading.Event()
-    server = serve(source=ContactStreamSource(frames, rate_hz=300, gate=gate), estimator=StreamEstimator(by_frame))
+    server = serve(source=ContactStreamSource(frames, rate_hz=300, gate=gate, live=False),
+                   estimator=StreamEstimator(by_frame))
     session = httpx.post(server.http + "/api/sessions", json={"user": "Cy", "target_bpm": 100}).json()
     gate.set()
     wait_for(lambda: httpx.get(server.http + "/api/status").json()["source"]["state"] == "ended", 20, "the end")
