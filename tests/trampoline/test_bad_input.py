@@ -263,3 +263,14 @@ def test_fit_with_too_few_contacts_is_refused(capsys, capture_dir, camera_file, 
     code, err = run_cli(capsys, "fit-correction", capture_dir, "--camera", camera_file, "-o", out)
     assert_one_line_error(code, err, "set")
     assert not out.exists()
+
+
+def test_too_few_usable_boards_is_refused(capsys, tmp_path, red_frame):
+    boards = tmp_path / "boards"
+    for i in range(3):
+        write_png(boards / f"view_{i}.png", red_frame(i))
+    (boards / "board.json").write_text('{"inner_corners": [9, 6], "square_mm": 30}')
+    out = tmp_path / "camera.json"
+    code, err = run_cli(capsys, "calibrate-camera", boards, "-o", out)
+    assert_one_line_error(code, err, "boards", "usable checkerboard views", "no checkerboard found")
+    assert not out.exists()
