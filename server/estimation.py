@@ -60,7 +60,7 @@ def build_estimator(settings: Settings, camera: Any = None, correction: Any = No
 
         camera = camera if camera is not None else load_calibration("camera", camera_file)
         correction = correction if correction is not None else load_calibration("correction", correction_file)
-        estimator = Estimator(camera, correction)
+        estimator = Estimator(camera, correction, settings=settings.estimator.to_estimator())
     except Exception as exc:  # missing module or file, bad file: reported, the server still runs
         return EstimatorBuild(None, f"{type(exc).__name__}: {exc}", info_camera, info_cal)
     cam = camera.to_dict() if hasattr(camera, "to_dict") else {}

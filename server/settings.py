@@ -68,10 +68,51 @@ class SourceSettings(_Section):
     retry_max_s: float = Field(default=10.0, gt=0.0, le=600.0)
 
 
+class ShadowSettings(_Section):
+    # The fields of estimator.shadow.ShadowParams (same names and defaults; a test keeps them so).
+    contact_ratio: float = Field(default=0.55, gt=0.0, lt=1.0)
+    max_core_ratio: float = Field(default=0.30, gt=0.0, lt=1.0)
+    min_area_px: float = Field(default=40.0, ge=0.0, le=640.0 * 480.0)
+    min_lit_level: float = Field(default=30.0, ge=0.0, le=255.0)
+    envelope_kernel_px: int = Field(default=120, ge=1, le=1024)
+    downscale: int = Field(default=4, ge=1, le=64)
+    rim_margin_px: int = Field(default=4, ge=0, le=200)
+    max_contacts: int = Field(default=4, ge=1, le=64)
+
+    @model_validator(mode="after")
+    def _checked_by_estimator(self) -> ShadowSettings:
+        # The shadow finder's own checks (e.g. max_core_ratio <= contact_ratio) decide the rest.
+        from estimator.shadow import ShadowParams
+
+        ShadowParams(**self.model_dump())
+        return self
+
+
 class EstimatorSettings(_Section):
     method: Literal["default", "paper"] = "default"
     camera_file: str = "config/sim/camera.json"
     correction_file: str = "config/sim/correction.json"
+    # The per-frame tunables of estimator.pipeline.EstimatorSettings (same names and defaults).
+    # Factories, not instances: the checks import the estimator (OpenCV) only when settings are made.
+    shadow: ShadowSettings = Field(default_factory=ShadowSettings)
+    mat_refresh_frames: int = Field(default=300, ge=1, le=1_000_000)
+    paper_gain: float = Field(default=2.0, gt=0.0, le=100.0)
+    paper_min_area_px: float = Field(default=150.0, ge=0.0, le=640.0 * 480.0)
+    paper_undistort: Literal["points", "image"] = "points"
+
+    @model_validator(mode="after")
+    def _checked_by_estimator(self) -> EstimatorSettings:
+        # The estimator's own checks decide what else is valid.
+        self.to_estimator()
+        return self
+
+    def to_estimator(self) -> Any:
+        """The estimator package's per-frame settings (raises ValueError naming a bad combination)."""
+        from estimator.pipeline import EstimatorSettings as Tunables
+        from estimator.shadow import ShadowParams
+
+        values = self.model_dump(exclude={"method", "camera_file", "correction_file", "shadow"})
+        return Tunables(shadow=ShadowParams(**self.shadow.model_dump()), **values)
 
 
 class AnalyticsSettings(BaseModel):
@@ -130,7 +171,7 @@ class Settings(_Section):
     device: DeviceSettings = DeviceSettings()
     server: ServerSettings = ServerSettings()
     source: SourceSettings = SourceSettings()
-    estimator: EstimatorSettings = EstimatorSettings()
+    estimator: EstimatorSettings = Field(default_factory=EstimatorSettings)
     analytics: AnalyticsSettings = Field(default_factory=AnalyticsSettings)
     session: SessionSettings = SessionSettings()
     zenoh: ZenohSettings = ZenohSettings()

@@ -15,7 +15,8 @@ foot_ids, sides, left_depth_mm, right_depth_mm, touchdown_t_s, emitted_frame, pe
 intensity_met (that jump's intensity in METs). Unknown values are empty cells. One row per
 landing; frame is the index in the video (first = 0), t_s = frame / fps. With --json, the
 session figures (docs/analytics.md) go to a JSON file. The fps is the video's own unless --fps
-is given. Thresholds come from the [analytics] section of --config (defaults otherwise).
+is given. Thresholds come from the [analytics] section of --config and the estimator's per-frame
+tunables from its [estimator] section (config/trampoline.toml's defaults otherwise).
 """
 
 
@@ -33,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--foot-size-mm", type=float, help="the user's foot length (default: the correction's contact size)")
     p.add_argument("--weight-kg", type=float, help="the user's weight, for energy in kcal")
     p.add_argument("--target-bpm", type=float, help="target landings per minute, for the rhythm figures")
-    p.add_argument("--config", metavar="trampoline.toml", type=Path, help="config file whose [analytics] section sets thresholds")
+    p.add_argument("--config", metavar="trampoline.toml", type=Path, help="config file whose [analytics] and [estimator] sections set thresholds")
     p.set_defaults(func=run)
 
 
@@ -47,24 +48,46 @@ def _positive(value: float | None, flag: str) -> float | None:
     return value
 
 
-def load_analytics_settings(path: Path | None):
-    """The [analytics] section of a TOML config file as AnalyticsSettings (defaults without a file)."""
+def _config_table(path: Path, name: str) -> dict:
+    """The ``[name]`` table of a TOML config file ({} when absent)."""
     import tomllib
 
-    from analytics import AnalyticsSettings
     from trampoline.errors import InputError
 
-    if path is None:
-        return AnalyticsSettings()
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise InputError(f"{path}: not a readable TOML file ({exc})") from None
-    section = data.get("analytics", {})
+    section = data.get(name, {})
     if not isinstance(section, dict):
-        raise InputError(f"{path}: [analytics] is not a table")
+        raise InputError(f"{path}: [{name}] is not a table")
+    return section
+
+
+def load_estimator_settings(path: Path | None):
+    """The [estimator] section of a TOML config file as estimator.pipeline.EstimatorSettings,
+    checked like the server checks it (defaults without a file)."""
+    from server.settings import SettingsError, settings_from_mapping
+    from trampoline.errors import InputError
+
+    section = _config_table(path, "estimator") if path is not None else {}
+    try:
+        settings = settings_from_mapping({"estimator": section}, base_dir=Path.cwd())
+    except SettingsError as exc:
+        raise InputError(f"{path}: {exc}") from None
+    return settings.estimator.to_estimator()
+
+
+def load_analytics_settings(path: Path | None):
+    """The [analytics] section of a TOML config file as AnalyticsSettings (defaults without a file)."""
+    from analytics import AnalyticsSettings
+    from trampoline.errors import InputError
+
+    if path is None:
+        return AnalyticsSettings()
+    section = _config_table(path, "analytics")
     try:
         return AnalyticsSettings.from_mapping(section)
     except (TypeError, ValueError) as exc:
@@ -80,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
 
     from analytics import JumpAnalyzer, SessionTracker
     from analytics.export import LANDING_COLUMNS, landing_row
+    from estimator.pipeline import Estimator
     from trampoline.calibration_files import load_camera, load_correction
     from trampoline.commands.estimate import build_estimator, check_camera_matches
     from trampoline.errors import InputError
@@ -89,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     for flag in ("fps", "foot_size_mm", "weight_kg", "target_bpm"):
         _positive(getattr(args, flag), "--" + flag.replace("_", "-"))
     settings = load_analytics_settings(args.config)
+    estimator_settings = load_estimator_settings(args.config)
     camera = load_camera(args.camera)
     correction = load_correction(args.correction)
     if not args.video.is_file():
@@ -107,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
         if first.ndim != 3 or first.shape[2] != 3:
             raise InputError(f"{args.video}: frames are not 3-channel colour images")
         check_camera_matches(camera, args.camera, (first.shape[1], first.shape[0]))
-        estimator = build_estimator(camera, correction, args.foot_size_mm)
+        sized = build_estimator(camera, correction, args.foot_size_mm)
+        estimator = Estimator(sized.camera, sized.correction, estimator_settings)
         analyzer = JumpAnalyzer(fps, settings)
         tracker = SessionTracker(args.weight_kg, args.target_bpm, start_t_s=0.0, settings=settings)
         total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
