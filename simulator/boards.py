@@ -49,6 +49,8 @@ def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
 def board_poses(board: Board, count: int, rng: np.random.Generator, *, max_theta_deg: float = 100.0) -> list[BoardPose]:
     """``count`` poses whose board centres spread from the axis to ``max_theta_deg`` off-axis
     (uniform in solid angle up to ~80 degrees, the rest beyond), facing the camera within ~45 degrees."""
+    if not 0.0 < max_theta_deg <= 110.0:
+        raise ValueError(f"max_theta_deg must be in (0, 110] (the lens' field), got {max_theta_deg!r}")
     cols, rows = board.inner_corners
     centre_local = np.array([(cols + 1) * board.square_mm / 2, (rows + 1) * board.square_mm / 2, 0.0])
     poses = []
@@ -56,7 +58,8 @@ def board_poses(board: Board, count: int, rng: np.random.Generator, *, max_theta
         if i < max(1, int(0.8 * count)):
             theta = math.acos(1 - rng.uniform(0, 1 - math.cos(math.radians(min(72.0, max_theta_deg)))))
         else:
-            theta = math.radians(rng.uniform(78.0, max_theta_deg))
+            # The far band starts at 78 degrees, or at the limit itself when that is nearer.
+            theta = math.radians(rng.uniform(min(78.0, max_theta_deg), max_theta_deg))
         phi = rng.uniform(-math.pi, math.pi)
         d = np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta)])
         dist = rng.uniform(230.0, 420.0)

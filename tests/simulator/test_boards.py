@@ -63,3 +63,25 @@ def test_fisheye_calibration_recovers_the_intrinsics():
     r_true = lens.fx * cam.distort(theta)
     r_fit = fitted.lens.fx * fitted.distort(theta)
     assert np.max(np.abs(r_fit - r_true)) < 1.0  # px, out of ~175 at 80 degrees
+
+
+@pytest.mark.parametrize("max_theta", [40.0, 77.0, 78.0])
+def test_board_poses_stay_within_a_limit_below_the_far_band(max_theta):
+    # Regression: a limit below 78 degrees made the far band rng.uniform(78, limit) and crashed.
+    board = Board((9, 6), 30.0)
+    poses = board_poses(board, 10, np.random.default_rng(0), max_theta_deg=max_theta)
+    assert len(poses) == 10
+
+
+@pytest.mark.parametrize("max_theta", [0.0, -5.0, 111.0])
+def test_board_poses_refuse_a_limit_outside_the_lens(max_theta):
+    with pytest.raises(ValueError, match="max_theta_deg"):
+        board_poses(Board((9, 6), 30.0), 3, np.random.default_rng(0), max_theta_deg=max_theta)
+
+
+def test_cli_refuses_a_limit_outside_the_lens_in_one_line(tmp_path, capsys):
+    from trampoline.cli import main
+
+    assert main(["simulate", "boards", str(tmp_path / "b"), "--count", "2", "--max-theta", "200"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--max-theta" in err

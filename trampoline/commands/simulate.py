@@ -90,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
     if args.kind == "boards":
         if args.count < 1:
             raise InputError(f"--count: must be >= 1, got {args.count}")
+        if not 0 < args.max_theta <= 110:
+            raise InputError(f"--max-theta: must be in (0, 110] degrees (the lens' field), got {args.max_theta}")
         paths = write_board_set(out, count=args.count, seed=args.seed, scene=scene, max_theta_deg=args.max_theta)
         print(f"{out}: {len(paths)} checkerboard views")
     elif args.kind == "capture":
