@@ -123,7 +123,7 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
     """The same measures with OpenCV per outline (``cv2.moments`` of the polygon,
     ``cv2.fitEllipseDirect``): the per-frame path."""
     n = starts.size
-    ends = list(starts[1:]) + [pts.shape[0]]
+    ends = starts.tolist()[1:] + [pts.shape[0]]
     centre = np.zeros((n, 2))
     length, axis = np.zeros(n), np.zeros(n)
     ok = np.zeros(n, bool)
@@ -134,7 +134,7 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
             continue
         mean = seg.sum(axis=0) / seg.shape[0]
         q = seg - mean
-        scale = 1000.0 / max(float(np.abs(q).max()), 1e-12)
+        scale = 1000.0 / max(cv2.norm(q, cv2.NORM_INF), 1e-12)  # max |q|, one call
         q32 = (q * scale).astype(np.float32)
         m = cv2.moments(q32)
         (_, _), (a, b), _ = cv2.fitEllipseDirect(q32)
@@ -142,7 +142,8 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
             continue
         ang = 0.5 * math.atan2(2.0 * m["mu11"], m["mu20"] - m["mu02"])
         proj = q @ np.array([math.cos(ang), math.sin(ang)])
-        extent = float(proj.max() - proj.min())
+        lo_p, hi_p, _, _ = cv2.minMaxLoc(proj)
+        extent = hi_p - lo_p
         major, minor = max(a, b) / scale, min(a, b) / scale
         w = min(max((minor / major - lo) / (hi - lo), 0.0), 1.0)
         centre[i, 0] = mean[0] + m["m10"] / (m["m00"] * scale)
@@ -157,7 +158,9 @@ def plane_shapes(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> 
     z = 1 mat plane and measured: centroid, principal axis, length (module docstring)."""
     starts = np.asarray(starts, dtype=np.int64)
     pts, hit = plane_points(rays, rotation)
-    if starts.size == 1 and rays.shape[0] >= 5 and hit.all():
+    bounds = starts.tolist() + [rays.shape[0]]  # plain ints: np.diff costs more than a frame's few
+    if (0 < starts.size <= FEW_OUTLINES and hit.all()
+            and min(b - a for a, b in zip(bounds, bounds[1:])) >= 5):
         return _shapes_one_by_one(pts, starts)  # the usual per-frame case, kept lean
     counts = np.diff(np.append(starts, rays.shape[0]))
     if not hit.all():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from itertools import accumulate
 
 import numpy as np
 
@@ -110,11 +111,16 @@ class Estimator:
         finder = self._shadow_finder(frame_bgr)
         if finder is None:
             return ()
-        out = []
-        for s in finder.find(frame_bgr):
-            out.append(Measurement(image_ellipse(*s.ellipse), s.area_px, s.confidence,
-                                   rays=self.camera.unproject(s.outline)))
-        return tuple(out)
+        shadows = finder.find(frame_bgr)
+        if not shadows:
+            return ()
+        # One unprojection for every outline of the frame (its cost is per call, not per point).
+        sizes = [s.outline.shape[0] for s in shadows]
+        rays = self.camera.unproject(np.concatenate([s.outline for s in shadows]))
+        ends = list(accumulate(sizes))
+        return tuple(Measurement(image_ellipse(*s.ellipse), s.area_px, s.confidence,
+                                 rays=rays[end - size : end])
+                     for s, size, end in zip(shadows, sizes, ends, strict=True))
 
     def locate(self, m: Measurement) -> np.ndarray:
         """``(3,)`` X, Y, Z in mm of one measurement under this estimator's correction."""
@@ -132,7 +138,7 @@ class Estimator:
             x, y = paper_planar(c, prime[:, 0], prime[:, 1], z_hat)
             return np.stack([x, y, z_hat], axis=1)
         rays = np.concatenate([m.rays for m in ms])
-        starts = np.cumsum([0] + [m.rays.shape[0] for m in ms[:-1]]).astype(np.int64)
+        starts = np.array([0, *accumulate(m.rays.shape[0] for m in ms[:-1])], dtype=np.int64)
         xyz, _ = locate_contacts(rays, starts, self._pose, self._rotation)
         return xyz
 

@@ -18,6 +18,7 @@ Why this shape:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -122,12 +123,14 @@ class ShadowFinder:
         self._small = np.zeros((sh, sw), np.uint8)
         self._tmp = np.zeros_like(self._small)
         self._env_small = np.zeros_like(self._small)
+        self._env_f32 = np.zeros((sh, sw), np.float32)
         self._thr_small = np.zeros_like(self._small)
         self._cand_small = np.zeros_like(self._small)
         k = max(3, int(round(p.envelope_kernel_px / d)) | 1)
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
         self._ring_inner = cv2.getStructuringElement(cv2.MORPH_RECT, (9, 9))
-        self._ring_outer = cv2.getStructuringElement(cv2.MORPH_RECT, (19, 19))
+        # The 19x19 outer dilation as 11x11 applied to the 9x9 one (rectangles compose exactly).
+        self._ring_step = cv2.getStructuringElement(cv2.MORPH_RECT, (11, 11))
 
     def find(self, frame_bgr: np.ndarray) -> list[Shadow]:
         """Contact shadows of ``frame_bgr (H, W, 3)`` uint8, largest first (maybe none)."""
@@ -149,32 +152,35 @@ class ShadowFinder:
         if cv2.countNonZero(self._cand_small) < min_small:
             return []
         n, _, stats, centroids = cv2.connectedComponentsWithStats(self._cand_small, connectivity=8)
-        blobs = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= min_small]
+        areas = stats[:, cv2.CC_STAT_AREA].tolist()  # plain ints: no numpy scalar per blob
+        blobs = [i for i in range(1, n) if areas[i] >= min_small]
         if not blobs:
             return []
-        blobs.sort(key=lambda i: -stats[i, cv2.CC_STAT_AREA])
-        env_small = self._env_small.astype(np.float32)
+        blobs.sort(key=lambda i: -areas[i])
+        env_small = self._env_f32
+        np.copyto(env_small, self._env_small)
         shadows = []
         for i in blobs[: p.max_contacts]:
-            shadow = self._blob(frame_bgr, stats[i], centroids[i], env_small)
+            shadow = self._blob(frame_bgr, stats[i].tolist(), centroids[i].tolist(), env_small)
             if shadow is not None:
                 shadows.append(shadow)
         shadows.sort(key=lambda s: -s.area_px)
         return shadows
 
-    def _blob(self, frame_bgr: np.ndarray, stat: np.ndarray, centroid: np.ndarray,
+    def _blob(self, frame_bgr: np.ndarray, stat: list[int], centroid: list[float],
               env_small: np.ndarray) -> Shadow | None:
-        """The full-resolution look at one blob found on the subsampled grid."""
+        """The full-resolution look at one blob found on the subsampled grid (``stat``: its row
+        of ``connectedComponentsWithStats``' stats, ``centroid``: column, row)."""
         p = self.params
         d = p.downscale
         x0, y0, x1, y1 = self.region.box
         h, w = self.region.mask.shape
         margin = 3 * d
-        bx, by = int(stat[cv2.CC_STAT_LEFT]) * d, int(stat[cv2.CC_STAT_TOP]) * d
-        bw, bh = int(stat[cv2.CC_STAT_WIDTH]) * d, int(stat[cv2.CC_STAT_HEIGHT]) * d
+        bx, by = stat[cv2.CC_STAT_LEFT] * d, stat[cv2.CC_STAT_TOP] * d
+        bw, bh = stat[cv2.CC_STAT_WIDTH] * d, stat[cv2.CC_STAT_HEIGHT] * d
         xa, ya = max(bx - margin, 0), max(by - margin, 0)
         xb, yb = min(bx + bw + margin, w), min(by + bh + margin, h)
-        red = frame_bgr[y0 + ya : y0 + yb, x0 + xa : x0 + xb, 2].astype(np.float32)
+        crop = frame_bgr[y0 + ya : y0 + yb, x0 + xa : x0 + xb]
         # The lit level at full resolution: bilinear from the subsampled grid, whose sample
         # (i, j) sits at full-resolution pixel (d * i, d * j).
         to_small = np.array([[1.0 / d, 0.0, xa / d], [0.0, 1.0 / d, ya / d]])
@@ -182,7 +188,8 @@ class ShadowFinder:
                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                              borderMode=cv2.BORDER_REPLICATE)
         cv2.max(env, p.min_lit_level * 0.5, dst=env)  # the unlit rim: no division by ~0
-        ratio = cv2.divide(red, env)
+        # The red channel divided straight from uint8 (no float copy of it first).
+        ratio = cv2.divide(cv2.extractChannel(crop, 2), env, dtype=cv2.CV_32F)
         mat = self.region.mask[ya:yb, xa:xb]
         cand = cv2.bitwise_and(cv2.compare(ratio, p.contact_ratio, cv2.CMP_LT), mat)
         contours, _ = cv2.findContours(cand, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -208,38 +215,43 @@ class ShadowFinder:
         if levels is None:
             return None
         core, lit = levels
-        if core > p.max_core_ratio or lit - core < 0.2:
+        if lit - core < 0.2:
             return None
         outline, valid_fraction = _iso_outline(best, centre, ratio, mat, 0.5 * (core + lit))
         if outline.shape[0] < 8:
             return None
         (ecx, ecy), (ea, eb), edeg = cv2.fitEllipseDirect(outline)
-        ang = np.radians(edeg)
+        ang = math.radians(edeg)
         if eb > ea:
-            ea, eb, ang = eb, ea, ang + np.pi / 2
+            ea, eb, ang = eb, ea, ang + math.pi / 2
         # Confidence: edge contrast, how much of the outline was found, and how well the blob
         # fills its ellipse (a disk or a sole nearly does; a ragged lighting artefact does not).
-        fill = area / max(np.pi / 4 * ea * eb, 1e-9)
+        fill = area / max(math.pi / 4 * ea * eb, 1e-9)
         shape = max(0.0, 1.0 - 2.0 * abs(1.0 - fill))
         contrast = min(1.0, (lit - core) / 0.5)
         confidence = contrast * valid_fraction * shape
         outline = outline.astype(np.float64) + (x0 + xa, y0 + ya)
-        return Shadow(outline, float(area), core, lit, float(np.clip(confidence, 0.0, 1.0)),
+        return Shadow(outline, float(area), core, lit, min(max(float(confidence), 0.0), 1.0),
                       (float(ecx + x0 + xa), float(ecy + y0 + ya), float(ea), float(eb), float(ang)))
 
     def _levels(self, ratio: np.ndarray, cand: np.ndarray, mat: np.ndarray,
                 area: float) -> tuple[float, float] | None:
         """(core, lit) ratio levels around one blob: the mean of its darkest tenth (the darkest
         pixels of the crop are the blob's) and the mean of a ring of mat 5 to 9 px out (beyond
-        the penumbra, still close)."""
-        ring = cv2.subtract(cv2.dilate(cand, self._ring_outer), cv2.dilate(cand, self._ring_inner))
+        the penumbra, still close). None when the ring is too thin to measure or the core is
+        lighter than ``max_core_ratio`` (a hovering foot: not a contact)."""
+        flat = ratio[::2, ::2].ravel()  # every 4th pixel is plenty for a decile
+        k = int(min(max(area // 40, 1), flat.size))
+        core = float(np.partition(flat, k - 1)[:k].sum()) / k
+        if core > self.params.max_core_ratio:
+            return None  # decided before the ring's dilations, which cost more
+        inner = cv2.dilate(cand, self._ring_inner)
+        ring = cv2.dilate(inner, self._ring_step)
+        cv2.subtract(ring, inner, dst=ring)
         cv2.bitwise_and(ring, mat, dst=ring)
         if cv2.countNonZero(ring) < 8:
             return None
         lit = cv2.mean(ratio, mask=ring)[0]
-        flat = ratio[::2, ::2].ravel()  # every 4th pixel is plenty for a decile
-        k = int(min(max(area // 40, 1), flat.size))
-        core = float(np.partition(flat, k - 1)[:k].sum()) / k
         return core, lit
 
 
@@ -260,19 +272,20 @@ def _iso_outline(contour: np.ndarray, centre: np.ndarray, ratio: np.ndarray, mat
     if pts.shape[0] == 0:
         return np.zeros((0, 2)), 0.0
     n = dvec / norm[:, None]
-    sx = pts[:, 0:1] + n[:, 0:1] * _OFFSETS_F32
-    sy = pts[:, 1:2] + n[:, 1:2] * _OFFSETS_F32
-    # Bilinear samples along every ray in one call (the crop's margin keeps them inside).
-    s = cv2.remap(ratio, sx, sy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    # Bilinear samples along every ray in one call (the crop's margin keeps them inside), from
+    # one (M, offsets, 2) map of sample points.
+    xy = pts[:, None, :] + n[:, None, :] * _OFFSETS_F32[None, :, None]
+    s = cv2.remap(ratio, xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     below = s < level
-    cross = below[:, :-1] & ~below[:, 1:]
+    cross = below[:, :-1] > below[:, 1:]  # below here, not below at the next sample
     first = np.argmax(cross, axis=1)  # the first crossing going outward
-    rows = np.arange(s.shape[0])
-    ok = cross[rows, first] & below[:, 0]
-    s0, s1 = s[rows, first], s[rows, first + 1]
+    at = first + np.arange(0, s.size, s.shape[1])  # flat index of each ray's crossing
+    ok = cross.ravel()[at - np.arange(s.shape[0])] & below[:, 0]
+    flat = s.ravel()
+    s0, s1 = flat[at], flat[at + 1]
     gap = np.maximum(s1 - s0, 1e-9)
     frac = np.minimum(np.maximum((level - s0) / gap, 0.0), 1.0)
-    t = _OFFSETS_F32[first] + frac.astype(np.float32)
+    t = _OFFSETS_F32[first] + frac.astype(np.float32, copy=False)
     out = pts + n * t[:, None]
     # Points whose edge lies on the mat's rim are the mask's edge, not the shadow's.
     on_mat = cv2.remap(mat, out.reshape(-1, 1, 2), None, cv2.INTER_NEAREST,
