@@ -55,23 +55,52 @@ def capture_frames(folder: Path, count: int) -> list[np.ndarray]:
     return [cv2.imread(str(p), cv2.IMREAD_COLOR) for p in paths]
 
 
+def video_frames(path: Path, count: int, skip: int) -> list[np.ndarray]:
+    """Frames ``skip`` .. ``skip + count`` of a video, e.g. a simulated jump session (two feet)."""
+    cap = cv2.VideoCapture(str(path))
+    frames = []
+    try:
+        for i in range(skip + count):
+            ok, frame = cap.read()
+            if not ok:
+                break
+            if i >= skip:
+                frames.append(frame)
+    finally:
+        cap.release()
+    if not frames:
+        raise SystemExit(f"{path}: no frames read")
+    return frames
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--capture", type=Path, help="a capture set folder (frames/*.png)")
-    ap.add_argument("--camera", type=Path, help="camera.json (with --capture)")
+    ap.add_argument("--video", type=Path, help="a jump session video instead (e.g. `trampoline "
+                    "simulate session`): one- and two-foot frames, flights")
+    ap.add_argument("--skip", type=int, default=270, help="with --video: frames skipped first (default 270)")
+    ap.add_argument("--camera", type=Path, help="camera.json (with --capture or --video)")
     ap.add_argument("--frames", type=int, default=1000, help="frames timed per path (default 1000)")
     ap.add_argument("--distinct", type=int, default=60, help="distinct frames, cycled (default 60)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--block", type=int, default=50,
+                    help="frames a path runs in a row before the next path takes over (default 50); "
+                    "the live loop runs one path alone, so interleaving frame by frame would charge "
+                    "the default mode with the cache misses the baseline's full-frame remap causes")
     ap.add_argument("--opencv-threads", type=int, default=1,
                     help="cv2.setNumThreads (default 1: the one-core figure)")
     args = ap.parse_args(argv)
     cv2.setNumThreads(args.opencv_threads)
-    if args.capture:
+    if args.capture or args.video:
         if not args.camera:
-            raise SystemExit("--capture needs --camera")
+            raise SystemExit("--capture and --video need --camera")
         camera = CameraModel.from_dict(json.loads(args.camera.read_text()))
-        frames = capture_frames(args.capture, args.distinct)
-        scene = args.capture / "scene.json"
+        if args.video:
+            frames = video_frames(args.video, args.distinct, args.skip)
+            scene = args.video.parent / "scene.json"
+        else:
+            frames = capture_frames(args.capture, args.distinct)
+            scene = args.capture / "scene.json"
         distance = json.loads(scene.read_text()).get("mat_distance_mm", 255.0) if scene.exists() else 255.0
     else:
         frames, camera, distance = simulated_frames(args.distinct, args.seed)
@@ -87,17 +116,23 @@ def main(argv: list[str] | None = None) -> int:
     for est in paths.values():  # warm-up: mat region, buffers, caches
         for f in frames[:5]:
             est.process(f)
-    for i in range(args.frames):
-        frame = frames[i % len(frames)]
-        for name, est in paths.items():
-            c0 = time.thread_time_ns()
-            t0 = time.perf_counter_ns()
-            result = est.process(frame)
-            times[name][i] = (time.perf_counter_ns() - t0) / 1e6
-            cpu[name][i] = (time.thread_time_ns() - c0) / 1e6
-            found[name] += bool(result.contacts)
+    # Blocks of frames per path, the order of the paths rotating from block to block, so that
+    # each path meets the same drift of the machine's load.
+    block = max(1, args.block)
+    names = list(paths)
+    for b, start in enumerate(range(0, args.frames, block)):
+        for name in names[b % len(names):] + names[: b % len(names)]:
+            est = paths[name]
+            for i in range(start, min(start + block, args.frames)):
+                frame = frames[i % len(frames)]
+                c0 = time.thread_time_ns()
+                t0 = time.perf_counter_ns()
+                result = est.process(frame)
+                times[name][i] = (time.perf_counter_ns() - t0) / 1e6
+                cpu[name][i] = (time.thread_time_ns() - c0) / 1e6
+                found[name] += bool(result.contacts)
     print(f"{args.frames} frames per path ({len(frames)} distinct, 640x480), "
-          f"cv2 threads {args.opencv_threads}")
+          f"cv2 threads {args.opencv_threads}, blocks of {block} frames per path")
     try:
         import os
 
