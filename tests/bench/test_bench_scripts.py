@@ -1,0 +1,36 @@
+"""The benchmarks run and print their figures beside a same-run baseline (tiny sizes; no timing
+is asserted: bench figures are read by people, not by tests)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[2] / "bench"
+
+
+def run_bench(script: str, *args: str) -> str:
+    out = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True,
+                         text=True, timeout=240)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout
+
+
+def test_estimator_bench_times_all_three_paths_and_their_ratios():
+    text = run_bench("estimator.py", "--frames", "6", "--distinct", "3", "--block", "2")
+    for path in ("default", "paper", "baseline"):
+        assert any(line.split()[:1] == [path] for line in text.splitlines()), text
+    assert "baseline / default =" in text
+
+
+def test_render_bench_compares_against_the_naive_renderer():
+    text = run_bench("render.py", "--frames", "4", "--naive-frames", "1")
+    assert "naive" in text.lower() and "x" in text, text
+
+
+def test_analytics_bench_reports_precision_recall_against_the_baseline():
+    text = run_bench("analytics.py", "--seeds", "1")
+    lines = text.splitlines()
+    for detector in ("analyzer", "baseline"):
+        assert any(line.split()[:1] == [detector] and "P=" in line and "R=" in line for line in lines), text
