@@ -5,7 +5,7 @@
 # httptools) ships cp311 wheels for both, so nothing is compiled here. Run (USB/V4L2 camera):
 #   docker run -d --name trampoline --network host --device /dev/video0 --group-add video \
 #     -v trampoline-data:/data smart-trampoline --source /dev/video0 --zenoh-connect tcp/ROUTER:7447
-# --network host lets Zenoh's multicast scouting and the gym's router reach the container.
+# --network host lets the gym's Zenoh router and LAN clients reach the container.
 # The Pi's CSI camera module needs libcamera/picamera2, which are not on PyPI: see
 # docs/deployment.md, "Camera access in Docker" (or run natively with the systemd unit).
 FROM python:3.11-slim
