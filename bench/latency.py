@@ -12,21 +12,15 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import importlib.util
 import json
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-# bench/ holds scripts named like our packages (analytics.py, zenoh.py): keep it off the path
-# and load the shared helpers by file.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-sys.path.insert(0, str(_HERE.parent))
-_spec = importlib.util.spec_from_file_location("stream_load", _HERE / "stream_load.py")
-stream_load = sys.modules["stream_load"] = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(stream_load)
+# First, while bench/ is still sys.path[0]: stream_load takes bench/ off the path (its scripts
+# are named like our packages) and puts the repository on it.
+import stream_load  # noqa: E402
 
 import httpx  # noqa: E402
 percentiles = stream_load.percentiles

@@ -34,3 +34,14 @@ def test_analytics_bench_reports_precision_recall_against_the_baseline():
     lines = text.splitlines()
     for detector in ("analyzer", "baseline"):
         assert any(line.split()[:1] == [detector] and "P=" in line and "R=" in line for line in lines), text
+
+
+def test_latency_bench_measures_ours_beside_a_bare_websocket():
+    text = run_bench("latency.py", "--seconds", "1", "--source", "replay")
+    assert "ours:" in text and "baseline:" in text and "ratio ours/baseline" in text, text
+
+
+def test_fanout_bench_measures_ours_beside_a_bare_broadcast():
+    text = run_bench("fanout.py", "--seconds", "1", "--clients", "5")
+    rows = [line.split() for line in text.splitlines()]
+    assert any(r[:2] == ["ours", "5"] for r in rows) and any(r[:2] == ["baseline", "5"] for r in rows), text
