@@ -258,15 +258,16 @@ def landings_csv_text(landings: list[dict[str, Any]]) -> str:
     return out.getvalue()
 
 
+def _csv_download(text: str, filename: str) -> Response:
+    return Response(text, media_type="text/csv; charset=utf-8",
+                    headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+
+
 @router.get("/sessions/{session_id}/landings.csv", response_class=CsvResponse)
 def landings_csv(session_id: SessionId, rt: RuntimeDep) -> Response:
     _get_record(rt, session_id)
     assert rt.store is not None
-    return Response(
-        landings_csv_text(rt.store.landings(session_id)),
-        media_type="text/csv; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="session-{session_id}-landings.csv"'},
-    )
+    return _csv_download(landings_csv_text(rt.store.landings(session_id)), f"session-{session_id}-landings.csv")
 
 
 def contacts_csv_text(frames: list[tuple[int, float, list[dict[str, Any]]]]) -> str:
@@ -288,11 +289,7 @@ def contacts_csv_text(frames: list[tuple[int, float, list[dict[str, Any]]]]) -> 
 def contacts_csv(session_id: SessionId, rt: RuntimeDep) -> Response:
     _get_record(rt, session_id)
     assert rt.store is not None
-    return Response(
-        contacts_csv_text(rt.store.contact_frames(session_id)),
-        media_type="text/csv; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="session-{session_id}-contacts.csv"'},
-    )
+    return _csv_download(contacts_csv_text(rt.store.contact_frames(session_id)), f"session-{session_id}-contacts.csv")
 
 
 @router.get("/sessions/{session_id}/summary.json", response_model=SummaryOut)
