@@ -92,8 +92,10 @@ class CameraModel:
         return theta * (1.0 + t2 * (self.k1 + t2 * (self.k2 + t2 * (self.k3 + t2 * self.k4))))
 
     def undistort_angle(self, theta_d: np.ndarray, iterations: int = 12) -> np.ndarray:
-        """Invert :meth:`distort_angle` (radians, any shape): a table lookup, then Newton's
-        method until the steps are below 1e-12 rad (usually one or two)."""
+        """Invert :meth:`distort_angle` (radians, any shape): a table lookup (within ~1e-6 rad),
+        then Newton's method until a step is below 1e-6 rad. Newton converges quadratically, so
+        the error left after such a step is of the order of its square (~1e-12 rad): usually
+        one step, which is what the per-frame path pays for."""
         theta_d = np.asarray(theta_d, dtype=np.float64)
         table_d, table_t = _angle_table(self.k1, self.k2, self.k3, self.k4, self.max_angle_deg)
         theta = np.interp(theta_d, table_d, table_t)
@@ -108,7 +110,7 @@ class CameraModel:
             theta -= step
             np.maximum(theta, 0.0, out=theta)
             np.minimum(theta, limit, out=theta)
-            if step.size == 0 or float(np.max(np.abs(step))) < 1e-12:
+            if step.size == 0 or float(np.max(np.abs(step))) < 1e-6:
                 break
         return theta
 

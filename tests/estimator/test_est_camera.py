@@ -67,3 +67,11 @@ def test_dict_round_trip_and_validation():
         CameraModel.from_dict({**d, "image_size": [640]})
     with pytest.raises(ValueError, match="focal"):
         CameraModel(fx=-1.0, fy=1.0, cx=0.0, cy=0.0)
+
+
+def test_undistort_angle_inverts_distort_angle_to_1e_11_rad_over_the_field():
+    # One Newton step from the table is the per-frame path; it must still be exact.
+    for cam in (CAM, CameraModel(fx=120.0, fy=120.0, cx=320.0, cy=240.0, k1=0.08, k2=-0.03,
+                                 k3=0.006, k4=-0.0006, image_size=(640, 480))):
+        theta = np.linspace(0.0, np.radians(cam.max_angle_deg), 20001)
+        np.testing.assert_allclose(cam.undistort_angle(cam.distort_angle(theta)), theta, atol=1e-11)
