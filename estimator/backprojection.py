@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from estimator.camera import CameraModel
 from estimator.ellipse import EllipseFits, fit_ellipses
 
 MIN_RAY_Z = 0.05  # rays this close to the mat plane carry no usable geometry
@@ -153,16 +154,36 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
     return OutlineShapes(centre, length, axis, ok)
 
 
+def plane_map(camera: CameraModel, rotation: np.ndarray) -> np.ndarray:
+    """:func:`plane_points` of every pixel's ray, as an image ``(H, W, 2)`` float32 (NaN where
+    the ray does not meet the plane): the per-frame path looks outline points up in it with
+    bilinear interpolation instead of unprojecting them one frame at a time. The mapping is
+    smooth within a pixel; a lookup through ``cv2.remap`` is off by up to ~1e-4 plane units
+    (its 1/32-pixel interpolation grid: ~0.03 mm at the mat, unbiased), which moves a contact
+    by a few hundredths of a millimetre. ``cv2.remap`` takes at most 32767 points a side."""
+    w, h = camera.image_size
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    pts, hit = plane_points(camera.unproject(np.stack([u.ravel(), v.ravel()], axis=1)), rotation)
+    pts[~hit] = np.nan
+    return np.ascontiguousarray(pts.reshape(h, w, 2), dtype=np.float32)
+
+
 def plane_shapes(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> OutlineShapes:
     """The outlines ``rays[starts[i]:starts[i+1]]`` (in order along each outline) met with the
     z = 1 mat plane and measured: centroid, principal axis, length (module docstring)."""
-    starts = np.asarray(starts, dtype=np.int64)
     pts, hit = plane_points(rays, rotation)
-    bounds = starts.tolist() + [rays.shape[0]]  # plain ints: np.diff costs more than a frame's few
+    return shapes_on_plane(pts, hit, starts)
+
+
+def shapes_on_plane(pts: np.ndarray, hit: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+    """:func:`plane_shapes` of outlines already on the plane: points ``pts (M, 2)``, ``hit
+    (M,)`` whether each ray met it, split at ``starts``."""
+    starts = np.asarray(starts, dtype=np.int64)
+    bounds = starts.tolist() + [pts.shape[0]]  # plain ints: np.diff costs more than a frame's few
     if (0 < starts.size <= FEW_OUTLINES and hit.all()
             and min(b - a for a, b in zip(bounds, bounds[1:])) >= 5):
         return _shapes_one_by_one(pts, starts)  # the usual per-frame case, kept lean
-    counts = np.diff(np.append(starts, rays.shape[0]))
+    counts = np.diff(np.append(starts, pts.shape[0]))
     if not hit.all():
         # Rays grazing the plane carry no geometry: leave them out.
         seg = np.repeat(np.arange(starts.size), counts)

@@ -7,15 +7,17 @@ import time
 from dataclasses import dataclass, field, replace
 from itertools import accumulate
 
+import cv2
 import numpy as np
 
-from estimator.backprojection import locate_contacts, rotation_matrix
+from estimator.backprojection import (contacts_from_shapes, locate_contacts, plane_map,
+                                      rotation_matrix, shapes_on_plane)
 from estimator.camera import CameraModel
 from estimator.contact import Contact, Ellipse, FrameEstimate
 from estimator.correction import Correction, paper_depth, paper_planar
 from estimator.ellipse import image_ellipse
 from estimator.paper import PaperMeasurer
-from estimator.shadow import MatRegion, ShadowFinder, ShadowParams, find_mat_region
+from estimator.shadow import MatRegion, Shadow, ShadowFinder, ShadowParams, find_mat_region
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,10 +53,12 @@ class Estimator:
     """
 
     def __init__(self, camera: CameraModel, correction: Correction,
-                 settings: EstimatorSettings | None = None) -> None:
+                 settings: EstimatorSettings | None = None, *,
+                 _plane_map: np.ndarray | None = None) -> None:
         self.camera = camera
         self.correction = correction
         self.settings = settings or EstimatorSettings()
+        self._plane: np.ndarray | None = None
         self._region: MatRegion | None = None
         self._finder: ShadowFinder | None = None
         self._frames_since_region = 0
@@ -70,6 +74,8 @@ class Estimator:
         else:
             self._pose = correction.mat_pose()
             self._rotation = rotation_matrix(self._pose.rotvec)
+            # Built here (~0.1 s), not on the first contact, which must not come late.
+            self._plane = plane_map(camera, self._rotation) if _plane_map is None else _plane_map
 
     @property
     def method(self) -> str:
@@ -80,7 +86,9 @@ class Estimator:
         length: the long axis of the sole plays the role of the paper's L)."""
         if not (np.isfinite(contact_size_mm) and contact_size_mm > 0):
             raise ValueError(f"with_contact_size: size must be a positive number, got {contact_size_mm!r}")
-        return Estimator(self.camera, self.correction.with_contact_size(contact_size_mm), self.settings)
+        # The contact size leaves the camera's pose, so its plane map, unchanged.
+        return Estimator(self.camera, self.correction.with_contact_size(contact_size_mm),
+                         self.settings, _plane_map=self._plane)
 
     def _check(self, frame: np.ndarray) -> None:
         w, h = self.camera.image_size
@@ -144,22 +152,48 @@ class Estimator:
 
     def process(self, frame_bgr: np.ndarray) -> FrameEstimate:
         """Contacts of one ``(H, W, 3)`` uint8 BGR frame, largest first; an empty tuple when no
-        foot touches the mat. ``stage_ns`` times ``measure`` and ``locate``."""
+        foot touches the mat. ``stage_ns`` times ``measure`` and ``locate``.
+
+        The default mode's per-frame path: the same geometry as :meth:`measure` then
+        :meth:`locate_all`, with the outline points looked up in a plane map of the pose
+        (built once) instead of unprojected frame by frame."""
         t0 = time.perf_counter_ns()
-        ms = self.measure(frame_bgr)
-        t1 = time.perf_counter_ns()
-        xyz = self.locate_all(ms)
+        if self._paper is not None:
+            ms = self.measure(frame_bgr)
+            t1 = time.perf_counter_ns()
+            xyz = self.locate_all(ms)
+            found = [(m.ellipse, m.area_px, m.confidence) for m in ms]
+        else:
+            self._check(frame_bgr)
+            finder = self._shadow_finder(frame_bgr)
+            shadows = finder.find(frame_bgr) if finder is not None else []
+            t1 = time.perf_counter_ns()
+            xyz = self._locate_shadows(shadows)
+            found = [(image_ellipse(*s.ellipse), s.area_px, s.confidence) for s in shadows]
         contacts = []
         lens_depth = self.correction.mat_distance_mm
-        for m, (x, y, z) in zip(ms, xyz.tolist(), strict=True):
+        for (ellipse, area, confidence), (x, y, z) in zip(found, xyz.tolist(), strict=True):
             # Failed geometry, or a contact at or below the lens (e.g. the paper's whole-image
             # threshold splitting a frame of sensor noise): no foot can be there.
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)) or z >= lens_depth:
                 continue
-            contacts.append(Contact(x, y, max(z, 0.0), m.area_px, m.confidence, m.ellipse))
+            contacts.append(Contact(x, y, max(z, 0.0), area, confidence, ellipse))
         t2 = time.perf_counter_ns()
         return FrameEstimate(tuple(contacts), {"measure": t1 - t0, "locate": t2 - t1})
 
+    def _locate_shadows(self, shadows: list[Shadow]) -> np.ndarray:
+        """``(F, 3)`` X, Y, Z of the default mode's shadows (NaN rows where the geometry fails)."""
+        if not shadows:
+            return np.zeros((0, 3))
+        sizes = [s.outline.shape[0] for s in shadows]
+        outline = np.concatenate([s.outline for s in shadows]) if len(shadows) > 1 else shadows[0].outline
+        plane = cv2.remap(self._plane, outline.reshape(-1, 1, 2), None, cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=(np.nan, np.nan))
+        pts = plane.reshape(-1, 2).astype(np.float64)
+        shapes = shapes_on_plane(pts, np.isfinite(pts[:, 0]), [0, *accumulate(sizes[:-1])])
+        return contacts_from_shapes(shapes, self._pose)
+
     def replace_settings(self, **changes: object) -> Estimator:
         """A fresh estimator with some settings changed."""
-        return Estimator(self.camera, self.correction, replace(self.settings, **changes))
+        return Estimator(self.camera, self.correction, replace(self.settings, **changes),
+                         _plane_map=self._plane)

@@ -8,17 +8,23 @@ Why this shape:
   resolution (an upper envelope that fills dark blobs narrower than the kernel), recomputed
   every frame: it follows lighting changes at once and, unlike a temporal background, needs no
   empty frame to start from (a capture set has a contact in every frame).
-- A hovering foot's shadow is lighter and blurred: the darkest part of a blob (its core) must
-  reach ``max_core_ratio`` to count as contact.
-- The outline is placed at the level halfway between the blob's core and the lit mat around it,
-  found by linear interpolation along rays from the blob centre: the 50 % point of a blurred
-  edge, so the outline and the size do not move with contrast, exposure or blur.
-- Everything runs inside the bounding box of the mat region into preallocated buffers.
+- A hovering foot's shadow is lighter and blurred: the darkest part of a blob (its core, the
+  mean of its own darkest tenth, other blobs nearby left out) must reach ``max_core_ratio`` to
+  count as contact. This is decided on the subsampled grid, before any full-resolution work.
+- The outline is placed at the level halfway between the blob's core and the lit mat just
+  beyond its edge, found by linear interpolation along rays from the blob centre through its
+  coarse outline: the 50 % point of a blurred edge, so the outline and the size do not move
+  with contrast, exposure or blur.
+- Speed: the subsampled grid (every ``downscale``-th pixel of the mat's bounding box, into
+  preallocated buffers) finds the blobs, their cores and coarse outlines; the full-resolution
+  frame is only sampled along the rays, every blob of a frame in the same few calls. Per-call
+  overhead, not pixels, is what costs here, so the code counts calls.
 """
 
 from __future__ import annotations
 
 import math
+from itertools import accumulate
 from dataclasses import dataclass
 
 import cv2
@@ -83,8 +89,8 @@ def find_mat_region(frame_bgr: np.ndarray, rim_margin_px: int = 4) -> MatRegion:
 
 @dataclass(frozen=True, slots=True)
 class Shadow:
-    """One contact shadow. ``outline (M, 2)`` sub-pixel points (column, row) in full-frame
-    pixels; ``area_px``; ``core``/``lit`` ratio levels; ``confidence`` in [0, 1]; the image
+    """One contact shadow. ``outline (M, 2)`` float32 sub-pixel points (column, row) in
+    full-frame pixels, in order along the outline; ``area_px``; ``core``/``lit`` ratio levels; ``confidence`` in [0, 1]; the image
     ellipse fitted to the outline as ``(cx, cy, major, minor, angle_rad)``."""
 
     outline: np.ndarray
@@ -95,18 +101,28 @@ class Shadow:
     ellipse: tuple[float, float, float, float, float]
 
 
-_OFFSETS = np.arange(-3.0, 4.0)  # samples along each ray, pixels from the contour point
-_OFFSETS_F32 = _OFFSETS.astype(np.float32)
-_MAX_OUTLINE_POINTS = 96  # enough for a sub-pixel ellipse; more only costs time
+def ray_offsets(downscale: int) -> tuple[np.ndarray, int]:
+    """Where each ray is sampled, in pixels from a point of the subsampled blob's outline, and
+    how many of those samples search the edge. That point is inside the blob and the contact's
+    edge lies 0 to ``downscale * sqrt(2)`` px beyond it, so the edge is searched from 3 px
+    inside to 1 px past that; the lit mat is read 3, 5 and 7 px further out (beyond the
+    penumbra, still close). For ``downscale`` 4: -3..+7, then +10, +12, +14."""
+    edge = np.arange(-3, math.ceil(downscale * math.sqrt(2)) + 2, dtype=np.float32)
+    return np.concatenate([edge, edge[-1] + np.array([3, 5, 7], np.float32)]), edge.size
+
+
+_MAX_OUTLINE_POINTS = 96  # per blob: enough for a sub-pixel ellipse; more only costs time
+_MIN_LIT_SAMPLES = 8
 
 
 class ShadowFinder:
     """Finds contact shadows in frames, reusing its buffers (one instance per stream).
 
     Detection runs on a subsampled grid of the mat's red channel (every ``downscale``-th pixel):
-    lit envelope, candidate mask and blobs. Only each blob's neighbourhood is then looked at in
-    full resolution for the sub-pixel outline, so the per-frame cost hardly depends on the
-    frame size.
+    lit envelope, candidate mask, blobs, each blob's core level (a hovering shadow is refused
+    here, before any full-resolution work) and its coarse outline. The full-resolution frame is
+    then only sampled along rays through those outlines, every blob of the frame in the same
+    few calls, so the per-frame cost hardly depends on the frame or the blob size.
     """
 
     def __init__(self, region: MatRegion, params: ShadowParams | None = None) -> None:
@@ -124,13 +140,15 @@ class ShadowFinder:
         self._tmp = np.zeros_like(self._small)
         self._env_small = np.zeros_like(self._small)
         self._env_f32 = np.zeros((sh, sw), np.float32)
+        self._ratio_small = np.zeros((sh, sw), np.float32)
         self._thr_small = np.zeros_like(self._small)
         self._cand_small = np.zeros_like(self._small)
+        self._labels = np.zeros((sh, sw), np.int32)
         k = max(3, int(round(p.envelope_kernel_px / d)) | 1)
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-        self._ring_inner = cv2.getStructuringElement(cv2.MORPH_RECT, (9, 9))
-        # The 19x19 outer dilation as 11x11 applied to the 9x9 one (rectangles compose exactly).
-        self._ring_step = cv2.getStructuringElement(cv2.MORPH_RECT, (11, 11))
+        self._origin = np.array(region.box[:2], np.float32)
+        self._ramp = np.arange(_MAX_OUTLINE_POINTS, dtype=np.float32)
+        self._offsets, self._edge = ray_offsets(d)
 
     def find(self, frame_bgr: np.ndarray) -> list[Shadow]:
         """Contact shadows of ``frame_bgr (H, W, 3)`` uint8, largest first (maybe none)."""
@@ -151,144 +169,158 @@ class ShadowFinder:
         min_small = p.min_area_px / (d * d)
         if cv2.countNonZero(self._cand_small) < min_small:
             return []
-        n, _, stats, centroids = cv2.connectedComponentsWithStats(self._cand_small, connectivity=8)
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(
+            self._cand_small, labels=self._labels, connectivity=8)
         areas = stats[:, cv2.CC_STAT_AREA].tolist()  # plain ints: no numpy scalar per blob
         blobs = [i for i in range(1, n) if areas[i] >= min_small]
         if not blobs:
             return []
         blobs.sort(key=lambda i: -areas[i])
-        env_small = self._env_f32
-        np.copyto(env_small, self._env_small)
-        shadows = []
-        for i in blobs[: p.max_contacts]:
-            shadow = self._blob(frame_bgr, stats[i].tolist(), centroids[i].tolist(), env_small)
-            if shadow is not None:
-                shadows.append(shadow)
+        # The lit level, kept away from ~0 on the unlit rim (no division blow-up there).
+        np.copyto(self._env_f32, self._env_small)
+        cv2.max(self._env_f32, p.min_lit_level * 0.5, dst=self._env_f32)
+        cv2.divide(self._small, self._env_f32, dst=self._ratio_small, dtype=cv2.CV_32F)
+        # Hovering shadows are refused on the subsampled grid, before any full-resolution work;
+        # a frame has a few contacts, so a few more candidates than that are looked at.
+        chosen, cores = [], []
+        for i in blobs:
+            core = self._core(i, stats[i].tolist())
+            if core <= p.max_core_ratio:
+                chosen.append(i)
+                cores.append(core)
+                if len(chosen) == 2 * p.max_contacts:
+                    break
+        if not chosen:
+            return []
+        # Outer boundaries only, but of every blob: also of one lying in another's hole (which
+        # RETR_EXTERNAL would leave out). Each blob has exactly one (both are 8-connected).
+        contours, tree = cv2.findContours(self._cand_small, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+        outline_of = {}
+        for c, (_, _, _, parent) in zip(contours, tree[0].tolist()):
+            if parent < 0:
+                cx, cy = c[0, 0].tolist()
+                outline_of[int(labels[cy, cx])] = c
+        centres = (centroids[chosen] * d + self.region.box[:2]).astype(np.float32)
+        shadows = self._measure(frame_bgr, [outline_of[i] for i in chosen], centres, cores)
         shadows.sort(key=lambda s: -s.area_px)
-        return shadows
+        return shadows[: p.max_contacts]
 
-    def _blob(self, frame_bgr: np.ndarray, stat: list[int], centroid: list[float],
-              env_small: np.ndarray) -> Shadow | None:
-        """The full-resolution look at one blob found on the subsampled grid (``stat``: its row
-        of ``connectedComponentsWithStats``' stats, ``centroid``: column, row)."""
+    def _core(self, label: int, stat: list[int]) -> float:
+        """A blob's core level: the mean ratio of its darkest tenth, on the subsampled grid."""
+        x, y = stat[cv2.CC_STAT_LEFT], stat[cv2.CC_STAT_TOP]
+        w, h = stat[cv2.CC_STAT_WIDTH], stat[cv2.CC_STAT_HEIGHT]
+        inside = self._ratio_small[y : y + h, x : x + w][self._labels[y : y + h, x : x + w] == label]
+        k = max(inside.size // 10, 1)
+        return float(np.partition(inside, k - 1)[:k].sum()) / k
+
+    def _measure(self, frame_bgr: np.ndarray, contours: list[np.ndarray], centres: np.ndarray,
+                 cores: list[float]) -> list[Shadow]:
+        """The full-resolution look at blobs of the subsampled grid (their outer ``contours``,
+        ``centres (B, 2)`` in frame pixels and ``cores`` levels): the frame sampled along rays
+        from each blob's centre through its densified outline, the lit level beyond the edge,
+        the sub-pixel edge at the level halfway between core and lit. Every blob's rays go
+        through the same few calls."""
         p = self.params
         d = p.downscale
-        x0, y0, x1, y1 = self.region.box
-        h, w = self.region.mask.shape
-        margin = 3 * d
-        bx, by = stat[cv2.CC_STAT_LEFT] * d, stat[cv2.CC_STAT_TOP] * d
-        bw, bh = stat[cv2.CC_STAT_WIDTH] * d, stat[cv2.CC_STAT_HEIGHT] * d
-        xa, ya = max(bx - margin, 0), max(by - margin, 0)
-        xb, yb = min(bx + bw + margin, w), min(by + bh + margin, h)
-        crop = frame_bgr[y0 + ya : y0 + yb, x0 + xa : x0 + xb]
-        # The lit level at full resolution: bilinear from the subsampled grid, whose sample
-        # (i, j) sits at full-resolution pixel (d * i, d * j).
-        to_small = np.array([[1.0 / d, 0.0, xa / d], [0.0, 1.0 / d, ya / d]])
-        env = cv2.warpAffine(env_small, to_small, (xb - xa, yb - ya),
-                             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                             borderMode=cv2.BORDER_REPLICATE)
-        cv2.max(env, p.min_lit_level * 0.5, dst=env)  # the unlit rim: no division by ~0
-        # The red channel divided straight from uint8 (no float copy of it first).
-        ratio = cv2.divide(cv2.extractChannel(crop, 2), env, dtype=cv2.CV_32F)
-        mat = self.region.mask[ya:yb, xa:xb]
-        cand = cv2.bitwise_and(cv2.compare(ratio, p.contact_ratio, cv2.CMP_LT), mat)
-        contours, _ = cv2.findContours(cand, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        if not contours:
-            return None
-        # The contour of this blob: the one nearest the subsampled blob's centroid.
-        cx_s, cy_s = centroid[0] * d - xa, centroid[1] * d - ya
-        best, best_d, mom = None, np.inf, None
+        x0, y0 = self.region.box[:2]
+        pts, unit, sizes = self._rays(contours, centres)
+        # Sample maps as separate x and y arrays (M, S): long inner loops, no interleaving.
+        mx = pts[:, 0:1] + unit[:, 0:1] * self._offsets
+        my = pts[:, 1:2] + unit[:, 1:2] * self._offsets
+        rx, ry = mx - np.float32(x0), my - np.float32(y0)
+        # Red (bilinear), the lit envelope (bilinear from the subsampled grid, whose sample
+        # (i, j) is pixel (d * j, d * i) of the mat region) and the mat mask (nearest).
+        red = cv2.remap(frame_bgr, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        inv = np.float32(1.0 / d)
+        env = cv2.remap(self._env_f32, rx * inv, ry * inv, cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_REPLICATE)
+        on_mat = cv2.remap(self.region.mask, rx, ry, cv2.INTER_NEAREST,
+                           borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        s = red[:, :, 2] / env
+        # The lit mat beyond the edge: samples on the mat and out of any shadow.
+        far = s[:, self._edge :]
+        lit_ok = (on_mat[:, self._edge :] > 0) & (far >= p.contact_ratio)
+        starts = [0, *accumulate(sizes[:-1])]
+        n_lit = np.add.reduceat(np.count_nonzero(lit_ok, axis=1), starts).tolist()
+        lit_sum = np.add.reduceat(np.where(lit_ok, far, 0.0).sum(axis=1), starts).tolist()
+        lits = [t / max(n, 1) for t, n in zip(lit_sum, n_lit, strict=True)]
+        levels = np.repeat(np.array([0.5 * (c + t) for c, t in zip(cores, lits, strict=True)],
+                                    np.float32), sizes)
+        outline, ok = _iso_outline(pts, unit, s, on_mat, levels, self._offsets, self._edge)
+        shadows = []
+        for a, size, core, lit, n in zip(starts, sizes, cores, lits, n_lit, strict=True):
+            if n < _MIN_LIT_SAMPLES or lit - core < 0.2:
+                continue
+            sel = ok[a : a + size]
+            found = int(np.count_nonzero(sel))
+            if found < 8:
+                continue
+            shadow = _shadow(outline[a : a + size][sel], core, lit, found / size, p.min_area_px)
+            if shadow is not None:
+                shadows.append(shadow)
+        return shadows
+
+    def _rays(self, contours: list[np.ndarray], centres: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, list[int]]:
+        """Rays of every blob: from its centre (``centres (B, 2)``, frame pixels) through its
+        outer contour on the subsampled grid, densified d-fold (at most ``_MAX_OUTLINE_POINTS``
+        points, evenly along the contour): points ``(M, 2)`` and unit directions ``(M, 2)`` in
+        frame pixels, blob after blob, and the number of rays of each blob."""
+        d = self.params.downscale
+        dense, sizes = [], []
         for c in contours:
-            if len(c) < 8:
-                continue
-            m = cv2.moments(c)
-            if m["m00"] <= 0:
-                continue
-            dist = (m["m10"] / m["m00"] - cx_s) ** 2 + (m["m01"] / m["m00"] - cy_s) ** 2
-            if dist < best_d:
-                best, best_d, mom = c, dist, m
-        if best is None or mom["m00"] < p.min_area_px:
-            return None
-        area = mom["m00"]
-        centre = np.array([mom["m10"] / area, mom["m01"] / area])
-        levels = self._levels(ratio, cand, mat, area)
-        if levels is None:
-            return None
-        core, lit = levels
-        if lit - core < 0.2:
-            return None
-        outline, valid_fraction = _iso_outline(best, centre, ratio, mat, 0.5 * (core + lit))
-        if outline.shape[0] < 8:
-            return None
-        (ecx, ecy), (ea, eb), edeg = cv2.fitEllipseDirect(outline)
-        ang = math.radians(edeg)
-        if eb > ea:
-            ea, eb, ang = eb, ea, ang + math.pi / 2
-        # Confidence: edge contrast, how much of the outline was found, and how well the blob
-        # fills its ellipse (a disk or a sole nearly does; a ragged lighting artefact does not).
-        fill = area / max(math.pi / 4 * ea * eb, 1e-9)
-        shape = max(0.0, 1.0 - 2.0 * abs(1.0 - fill))
-        contrast = min(1.0, (lit - core) / 0.5)
-        confidence = contrast * valid_fraction * shape
-        outline = outline.astype(np.float64) + (x0 + xa, y0 + ya)
-        return Shadow(outline, float(area), core, lit, min(max(float(confidence), 0.0), 1.0),
-                      (float(ecx + x0 + xa), float(ecy + y0 + ya), float(ea), float(eb), float(ang)))
-
-    def _levels(self, ratio: np.ndarray, cand: np.ndarray, mat: np.ndarray,
-                area: float) -> tuple[float, float] | None:
-        """(core, lit) ratio levels around one blob: the mean of its darkest tenth (the darkest
-        pixels of the crop are the blob's) and the mean of a ring of mat 5 to 9 px out (beyond
-        the penumbra, still close). None when the ring is too thin to measure or the core is
-        lighter than ``max_core_ratio`` (a hovering foot: not a contact)."""
-        flat = ratio[::2, ::2].ravel()  # every 4th pixel is plenty for a decile
-        k = int(min(max(area // 40, 1), flat.size))
-        core = float(np.partition(flat, k - 1)[:k].sum()) / k
-        if core > self.params.max_core_ratio:
-            return None  # decided before the ring's dilations, which cost more
-        inner = cv2.dilate(cand, self._ring_inner)
-        ring = cv2.dilate(inner, self._ring_step)
-        cv2.subtract(ring, inner, dst=ring)
-        cv2.bitwise_and(ring, mat, dst=ring)
-        if cv2.countNonZero(ring) < 8:
-            return None
-        lit = cv2.mean(ratio, mask=ring)[0]
-        return core, lit
+            q = c.reshape(-1, 2).astype(np.float32)
+            n = q.shape[0]
+            k = min(_MAX_OUTLINE_POINTS, d * n)
+            t = self._ramp[:k] * np.float32(n / k)  # positions along the contour, in its points
+            i0 = t.astype(np.intp)
+            a = q[i0]
+            step = q.take(i0 + 1, axis=0, mode="wrap") - a  # the contour is closed
+            dense.append(a + step * np.subtract(t, i0, dtype=np.float32)[:, None])
+            sizes.append(k)
+        pts = (np.concatenate(dense) if len(dense) > 1 else dense[0]) * np.float32(d) + self._origin
+        dvec = pts - np.repeat(centres, sizes, axis=0)
+        # A point at the centre has no direction: its ray finds no edge and is left out there.
+        norm = np.maximum(np.hypot(dvec[:, 0], dvec[:, 1]), np.float32(1e-6))
+        return pts, dvec / norm[:, None], sizes
 
 
-def _iso_outline(contour: np.ndarray, centre: np.ndarray, ratio: np.ndarray, mat: np.ndarray,
-                 level: float) -> tuple[np.ndarray, float]:
-    """Sub-pixel points ``(M, 2)`` where ``ratio`` crosses ``level``, searched along rays from
-    ``centre`` through (up to ``_MAX_OUTLINE_POINTS``) contour pixels, and the fraction of rays
-    that found a crossing inside the mat."""
-    pts = contour.reshape(-1, 2)
-    if pts.shape[0] > _MAX_OUTLINE_POINTS:
-        pts = pts[:: -(-pts.shape[0] // _MAX_OUTLINE_POINTS)]
-    pts = pts.astype(np.float32)
-    dvec = pts - centre.astype(np.float32)
-    norm = np.hypot(dvec[:, 0], dvec[:, 1])
-    keep = norm > 1.0
-    if not keep.all():
-        pts, dvec, norm = pts[keep], dvec[keep], norm[keep]
-    if pts.shape[0] == 0:
-        return np.zeros((0, 2)), 0.0
-    n = dvec / norm[:, None]
-    # Bilinear samples along every ray in one call (the crop's margin keeps them inside), from
-    # one (M, offsets, 2) map of sample points.
-    xy = pts[:, None, :] + n[:, None, :] * _OFFSETS_F32[None, :, None]
-    s = cv2.remap(ratio, xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    below = s < level
-    cross = below[:, :-1] > below[:, 1:]  # below here, not below at the next sample
-    first = np.argmax(cross, axis=1)  # the first crossing going outward
-    at = first + np.arange(0, s.size, s.shape[1])  # flat index of each ray's crossing
-    ok = cross.ravel()[at - np.arange(s.shape[0])] & below[:, 0]
-    flat = s.ravel()
-    s0, s1 = flat[at], flat[at + 1]
-    gap = np.maximum(s1 - s0, 1e-9)
-    frac = np.minimum(np.maximum((level - s0) / gap, 0.0), 1.0)
-    t = _OFFSETS_F32[first] + frac.astype(np.float32, copy=False)
-    out = pts + n * t[:, None]
-    # Points whose edge lies on the mat's rim are the mask's edge, not the shadow's.
-    on_mat = cv2.remap(mat, out.reshape(-1, 1, 2), None, cv2.INTER_NEAREST,
-                       borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    ok &= on_mat.ravel() > 0
-    return out[ok], float(np.count_nonzero(ok)) / ok.size
+def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.ndarray,
+                 level: np.ndarray, offsets: np.ndarray, edge: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the ratio samples ``s (M, S)`` along the rays ``pts + unit * offsets`` first rise
+    through each ray's ``level (M,)`` within the first ``edge`` samples, sub-pixel: points
+    ``(M, 2)`` and whether each ray found such a crossing, starting inside the shadow, with
+    both of its samples on the mat ``(M,)``."""
+    width = s.shape[1]
+    below = s[:, :edge] < level[:, None]
+    # The first sample not below the level; a crossing when the ray starts below it.
+    j = np.argmin(below, axis=1)
+    ok = below[:, 0] & (j > 0)
+    idx = np.arange(0, s.size, width) + j  # flat index of that sample
+    flat, mat = s.ravel(), on_mat.ravel()
+    s0, s1 = flat[idx - 1], flat[idx]
+    ok &= (mat[idx] > 0) & (mat[idx - 1] > 0)
+    frac = np.clip((level - s0) / np.maximum(s1 - s0, np.float32(1e-9)), 0.0, 1.0)
+    t = offsets[j - 1] + frac
+    return pts + unit * t[:, None], ok
+
+
+def _shadow(outline: np.ndarray, core: float, lit: float, valid_fraction: float,
+            min_area_px: float) -> Shadow | None:
+    """A shadow from its sub-pixel outline ``(M, 2)`` (frame pixels, in order), or None when it
+    is smaller than ``min_area_px``."""
+    area = abs(cv2.contourArea(outline))
+    if area < min_area_px:
+        return None
+    (ecx, ecy), (ea, eb), edeg = cv2.fitEllipseDirect(outline)
+    ang = math.radians(edeg)
+    if eb > ea:
+        ea, eb, ang = eb, ea, ang + math.pi / 2
+    # Confidence: edge contrast, how much of the outline was found, and how well the blob fills
+    # its ellipse (a disk or a sole nearly does; a ragged lighting artefact does not).
+    fill = area / max(math.pi / 4 * ea * eb, 1e-9)
+    shape = max(0.0, 1.0 - 2.0 * abs(1.0 - fill))
+    contrast = min(1.0, (lit - core) / 0.5)
+    confidence = min(max(contrast * valid_fraction * shape, 0.0), 1.0)
+    return Shadow(outline, float(area), core, lit, float(confidence),
+                  (float(ecx), float(ecy), float(ea), float(eb), float(ang)))

@@ -1,5 +1,7 @@
 """The whole per-frame path on synthetic frames rendered through a known camera."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from est_scenes import CAMERA, MAT_DISTANCE, render, sole_centroid
@@ -114,3 +116,37 @@ def test_a_foot_sole_is_located_at_its_centroid_and_depth_by_its_length(sole):
     assert np.hypot(c.x_mm - (x + dx), c.y_mm - (y + dy)) < 2.0
     assert abs(c.z_mm - z) < 2.5
     assert c.ellipse.major > 2.0 * c.ellipse.minor
+
+
+def test_a_contact_inside_the_hole_of_a_dark_ring_is_found():
+    # The contact is an island in another dark blob's hole: an outer boundary that
+    # RETR_EXTERNAL leaves out (this used to raise a KeyError on random-noise frames).
+    xyz = (40.0, -30.0, 20.0)
+    frame = render([xyz], noise=1.0)
+    cx, cy = CAMERA.project(np.array([[xyz[0], xyz[1], MAT_DISTANCE - xyz[2]]]))[0]
+    rows, cols = np.mgrid[0:480, 0:640]
+    r = np.hypot(cols - cx, rows - cy)
+    ring = (r > 45) & (r < 60)
+    frame[ring] = (frame[ring] * 0.12).astype(np.uint8)
+    contacts = default_estimator().process(frame).contacts
+    near = [c for c in contacts if np.hypot(c.x_mm - xyz[0], c.y_mm - xyz[1]) < 2.0]
+    assert len(near) == 1 and abs(near[0].z_mm - xyz[2]) < 2.0
+
+
+@pytest.mark.parametrize("rotvec", [(0.0, 0.0, 0.0), (0.03, -0.02, 0.4)])
+def test_the_per_frame_plane_map_agrees_with_the_rays_that_fitting_uses(rotvec):
+    # process() looks outline points up in a plane map; measure() + locate_all() (the
+    # correction fit's path) unprojects them exactly. Same geometry, same answer up to the
+    # lookup's 1/32-pixel grid (a few hundredths of a millimetre, mostly in Z).
+    corr = Correction.nominal("default", MAT_DISTANCE, 100.0)
+    corr = replace(corr, coefficients={**corr.coefficients, "rot_x": rotvec[0],
+                                       "rot_y": rotvec[1], "rot_z": rotvec[2]})
+    est = Estimator(CAMERA, corr)
+    for xyz in [(0.0, 0.0, 0.0), (150.0, -90.0, 45.0), (-60.0, 280.0, 85.0), (-250.0, -160.0, 10.0)]:
+        frame = render([xyz], noise=1.0, rotvec=rotvec)
+        fast = est.process(frame).contacts
+        exact = est.locate_all(est.measure(frame))
+        assert len(fast) == len(exact) == 1
+        x, y, z = exact[0]
+        np.testing.assert_allclose([fast[0].x_mm, fast[0].y_mm, fast[0].z_mm], [x, y, max(z, 0.0)],
+                                   atol=0.05)
