@@ -3,8 +3,9 @@
 The baseline is the paper's chain with the whole binary image undistorted (remapped) every
 frame, as Section II-B describes; paper mode undistorts only contour points; the default mode
 works on a subsampled grid of the mat region and looks at full resolution only around shadows.
-All three run in the same process on the same frames, interleaved frame by frame so that a busy
-machine slows them alike. Prints median and p99 ms per frame and the ratios, both as wall-clock
+All three run in the same process on the same frames, in blocks of frames whose order rotates
+from block to block, so that a busy or drifting machine slows them alike (and each path keeps the
+caches as it would alone in the live loop). Prints median and p99 ms per frame and the ratios, both as wall-clock
 time and as the thread's CPU time (which a shared, overloaded machine inflates far less: it
 counts only the time this thread actually ran on a core).
 
