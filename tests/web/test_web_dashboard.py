@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import csv
 import io
+import re
+import urllib.error
 from pathlib import Path
 
 import pytest
@@ -138,6 +140,112 @@ def test_session_started_and_stopped_from_the_page_then_exported(estimating_serv
     screenshot(phone, "history-phone")
     # The live page after the stop, for the README.
     screenshot(page, "live-after-session-tablet")
+
+
+def _close_open_session(server: Server) -> None:
+    """A session left open by a failed test would make the next start a 409: stop it."""
+    try:
+        current = http_json(server.url + "/api/sessions/current")
+    except urllib.error.HTTPError as exc:
+        assert exc.code == 404, exc
+        return
+    http_json(f"{server.url}/api/sessions/{current['id']}/stop", method="POST")
+
+
+def _start_from_page(page, server: Server, user: str, foot: str) -> tuple[dict, dict]:
+    """Fill the form, press Start; the JSON the page POSTed and the session as GET returns it."""
+    page.fill("#user", user)
+    by_testid(page, "session-foot").fill(foot)
+    with page.expect_request(lambda r: r.method == "POST" and r.url.endswith("/api/sessions")) as request:
+        by_testid(page, "session-start").click()
+    expect(by_testid(page, "session-stop")).to_be_enabled(timeout=10_000)
+    return request.value.post_data_json, http_json(server.url + "/api/sessions/current")
+
+
+def test_session_foot_length_is_sent_and_stored(server: Server, pages: Pages) -> None:
+    _close_open_session(server)
+    default_mm = http_json(server.url + "/api/config")["settings"]["session"]["default_foot_size_mm"]
+    page = pages.open(server.url + "/")
+    expect(by_testid(page, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
+    foot = page.get_by_label("Foot length (mm)")
+    expect(foot).to_have_attribute("data-testid", "session-foot")
+    for name, value in (("type", "number"), ("min", "100"), ("max", "400"), ("step", "1")):
+        expect(foot).to_have_attribute(name, value)
+    # The placeholder names the foot length the server uses when the field is left empty.
+    expect(foot).to_have_attribute("placeholder", f"default {default_mm:g}", timeout=10_000)
+
+    sent, current = _start_from_page(page, server, "Bea Foot", "271")
+    assert sent["foot_size_mm"] == 271
+    stored = http_json(f"{server.url}/api/sessions/{current['id']}")
+    assert stored["user"] == "Bea Foot" and stored["foot_size_mm"] == 271 and stored["state"] == "open", stored
+    expect(by_testid(page, "session-info")).to_contain_text("foot 271 mm")
+    expect(foot).to_be_disabled()  # no editing the foot of a running session
+    screenshot(page, "live-session-foot-tablet")
+    phone = pages.open(server.url + "/", viewport="phone")
+    expect(by_testid(phone, "session-info")).to_contain_text("foot 271 mm", timeout=CONNECT_MS)  # from hello
+    screenshot(phone, "live-session-foot-phone")
+    by_testid(page, "session-stop").click()
+    expect(by_testid(page, "session-start")).to_be_enabled(timeout=10_000)
+    assert http_json(f"{server.url}/api/sessions/{stored['id']}")["state"] == "stopped"
+    history = pages.open(f"{server.url}/history.html?id={stored['id']}")
+    expect(history.locator("#summary-info")).to_contain_text("foot 271 mm", timeout=10_000)
+
+    # Left empty, the field is not sent and the server's default is stored.
+    sent, current = _start_from_page(page, server, "Bea Default", "")
+    assert "foot_size_mm" not in sent, sent
+    stored = http_json(f"{server.url}/api/sessions/{current['id']}")
+    assert stored["user"] == "Bea Default" and stored["foot_size_mm"] == default_mm, stored
+    expect(by_testid(page, "session-info")).to_contain_text(f"foot {default_mm:g} mm")
+    by_testid(page, "session-stop").click()
+    expect(by_testid(page, "session-start")).to_be_enabled(timeout=10_000)
+
+
+def test_out_of_range_foot_length_shows_a_message_and_starts_no_session(server: Server, pages: Pages) -> None:
+    _close_open_session(server)
+    pages.allowed = ("status of 422",)  # the browser logs the refused POST of the second half
+    before = http_json(server.url + "/api/sessions?limit=1000")["sessions"]
+    page = pages.open(server.url + "/")
+    expect(by_testid(page, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
+    posts: list = []
+    page.on("request", lambda r: posts.append(r) if r.method == "POST" else None)
+    message = page.locator("#session-message")
+    foot = by_testid(page, "session-foot")
+
+    # The page's own check, as for the weight and the target BPM: the browser refuses the submit.
+    page.fill("#user", "Cy Range")
+    for value, bound, flag in (("50", "100", "rangeUnderflow"), ("401", "400", "rangeOverflow")):
+        foot.fill(value)
+        by_testid(page, "session-start").click()
+        expect(message).to_contain_text("Foot length (mm):")
+        expect(message).to_contain_text(bound)
+        expect(message).to_have_class(re.compile(r"\berror\b"))
+        assert foot.evaluate(f"(el) => el.validity.{flag}")
+    page.wait_for_timeout(300)
+    assert posts == []
+    screenshot(page, "live-foot-out-of-range-tablet")
+
+    # The server's own check, for a browser that skips the form's: its 422 message is shown.
+    foot.fill("50")
+    page.evaluate("() => { document.getElementById('session-form').noValidate = true; }")
+    with page.expect_response(lambda r: r.request.method == "POST" and r.url.endswith("/api/sessions")) as answer:
+        by_testid(page, "session-start").click()
+    assert answer.value.status == 422
+    expect(message).to_contain_text("foot_size_mm")
+    expect(message).to_contain_text("100")
+    expect(by_testid(page, "session-start")).to_be_enabled()
+    expect(by_testid(page, "session-stop")).to_be_disabled()
+    expect(by_testid(page, "session-info")).to_contain_text("No session open")
+
+    assert http_json(server.url + "/api/sessions?limit=1000")["sessions"] == before
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        http_json(server.url + "/api/sessions/current")
+    assert refused.value.code == 404
+
+    # Nothing is stuck: a valid length starts the session.
+    sent, current = _start_from_page(page, server, "Cy Range", "255")
+    assert sent["foot_size_mm"] == 255 and current["foot_size_mm"] == 255
+    by_testid(page, "session-stop").click()
+    expect(by_testid(page, "session-start")).to_be_enabled(timeout=10_000)
 
 
 def test_game_scores_a_landing(estimating_server: Server, pages: Pages) -> None:

@@ -88,6 +88,7 @@ function showSummary(id, session, summary, landings) {
   if (s.started_at) parts.push(`started ${new Date(s.started_at).toLocaleString()}`);
   if (s.state) parts.push(s.state);
   if (typeof s.weight_kg === "number") parts.push(`${fmt(s.weight_kg)} kg`);
+  if (typeof s.foot_size_mm === "number") parts.push(`foot ${fmt(s.foot_size_mm)} mm`);
   if (typeof s.target_bpm === "number") parts.push(`target ${fmt(s.target_bpm, 0)} BPM`);
   parts.push(`${landings.length} landings stored`);
   $("summary-info").textContent = parts.join(" · ");

@@ -33,7 +33,7 @@ const charts = {
 };
 
 const state = {
-  session: null, // {id, user, targetBpm, startedAt} while a session is open
+  session: null, // {id, user, footMm, targetBpm, startedAt} while a session is open
   jumpCount: 0,
   landingTimes: [], // stream t_s of recent landings, for the page's own rate
   lastFigures: null,
@@ -102,7 +102,7 @@ function applySession(m) {
   const id = sessionId(m);
   if (m && isOpen(m)) {
     if (!state.session || state.session.id !== id) {
-      state.session = { id, user: m.user, targetBpm: m.target_bpm ?? null, startedAt: m.started_at };
+      state.session = { id, user: m.user, footMm: m.foot_size_mm ?? null, targetBpm: m.target_bpm ?? null, startedAt: m.started_at };
       state.jumpCount = 0;
       state.landingTimes = [];
     }
@@ -149,7 +149,7 @@ function renderSession() {
   for (const el of $("session-form").querySelectorAll("input:not(#token)")) el.disabled = open;
   const s = state.session;
   $("session-info").textContent = open
-    ? `Session ${s.id}: ${s.user || "?"}${s.targetBpm ? `, target ${s.targetBpm} BPM` : ""}${s.startedAt ? `, since ${new Date(s.startedAt).toLocaleTimeString()}` : ""}`
+    ? `Session ${s.id}: ${s.user || "?"}${typeof s.footMm === "number" ? `, foot ${fmt(s.footMm)} mm` : ""}${s.targetBpm ? `, target ${s.targetBpm} BPM` : ""}${s.startedAt ? `, since ${new Date(s.startedAt).toLocaleTimeString()}` : ""}`
     : "No session open: contacts stream, landings are not stored.";
 }
 
@@ -158,6 +158,8 @@ function renderSession() {
 $("session-form").addEventListener("submit", async (event) => {
   event.preventDefault();
   const body = { user: $("user").value.trim(), weight_kg: Number($("weight").value) };
+  // Empty: the server's default foot length (the placeholder says which).
+  if ($("foot").value) body.foot_size_mm = Number($("foot").value);
   if ($("target-bpm").value) body.target_bpm = Number($("target-bpm").value);
   await act(async () => {
     const created = await api("/api/sessions", { method: "POST", body });
@@ -166,6 +168,19 @@ $("session-form").addEventListener("submit", async (event) => {
     say(`Session ${id} started for ${body.user}.`);
   });
 });
+
+// The browser checks min/max/step before a submit and shows its own short-lived bubble; the
+// message line says it too, for the first wrong field. ("invalid" does not bubble: capture it.)
+$("session-form").addEventListener(
+  "invalid",
+  () => {
+    const el = $("session-form").querySelector("input:invalid");
+    if (!el) return;
+    const name = (el.labels && el.labels[0] ? el.labels[0].textContent : el.name).trim();
+    say(`${name}: ${el.validationMessage}`, true);
+  },
+  true,
+);
 
 $("session-stop").addEventListener("click", async () => {
   if (!state.session) return;
@@ -237,6 +252,17 @@ function currentRate() {
   return median > 0 ? 60 / median : null;
 }
 
+/** The foot length the server uses when none is given (its configuration), in the placeholder. */
+async function showDefaultFoot() {
+  try {
+    const config = await api("/api/config");
+    const mm = config?.settings?.session?.default_foot_size_mm;
+    if (typeof mm === "number") $("foot").placeholder = `default ${fmt(mm)}`;
+  } catch {
+    /* the page's own placeholder (the shipped configuration's 260 mm) stays */
+  }
+}
+
 function updateAxesNote() {
   $("mat-radius").textContent = fmt(mat.radiusMm, 0);
 }
@@ -250,6 +276,7 @@ function frame() {
 renderSession();
 renderCount();
 updateAxesNote();
+showDefaultFoot();
 requestAnimationFrame(frame);
 stream.start();
 // For the browser tests and for poking at the stream from the console.
