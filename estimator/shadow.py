@@ -11,14 +11,10 @@ Why this shape:
 - A hovering foot's shadow is lighter and blurred: the darkest part of a blob (its core, the
   mean of its own darkest tenth, other blobs nearby left out) must reach ``max_core_ratio`` to
   count as contact. This is decided on the subsampled grid, before any full-resolution work.
-- The outline is placed at the level halfway between the plateaus either side of the blob's
-  edge (the shadow 4.5-7.5 px inside it, the lit mat as far outside), found by linear
-  interpolation along rays from the blob centre through its coarse outline: the 50 % point of
-  a blurred edge, so the outline and the size do not move with contrast, exposure or blur. The
-  plateaus are read right at the edge, not at the blob's darkest part nor far out on the mat,
-  because a contact's shadow is not uniform (its middle presses hardest) and the lighting
-  varies: measured on the reproduction sets, this placed the edge better than the darkest
-  tenth and a ring 5-9 px out did (0.55 against 0.60 mm 3-D).
+- The outline is placed at the level halfway between the blob's core and the lit mat just
+  beyond its edge, found by linear interpolation along rays from the blob centre through its
+  coarse outline: the 50 % point of a blurred edge, so the outline and the size do not move
+  with contrast, exposure or blur.
 - Speed: the subsampled grid (every ``downscale``-th pixel of the mat's bounding box, into
   preallocated buffers) finds the blobs, their cores and coarse outlines; the full-resolution
   frame is only sampled along the rays, every blob of a frame in the same few calls. Per-call
@@ -94,8 +90,7 @@ def find_mat_region(frame_bgr: np.ndarray, rim_margin_px: int = 4) -> MatRegion:
 @dataclass(frozen=True, slots=True)
 class Shadow:
     """One contact shadow. ``outline (M, 2)`` float32 sub-pixel points (column, row) in
-    full-frame pixels, in order along the outline; ``area_px``; ``core``/``lit`` the ratio
-    levels of the plateaus inside and outside its edge; ``confidence`` in [0, 1]; the image
+    full-frame pixels, in order along the outline; ``area_px``; ``core``/``lit`` ratio levels; ``confidence`` in [0, 1]; the image
     ellipse fitted to the outline as ``(cx, cy, major, minor, angle_rad)``."""
 
     outline: np.ndarray
@@ -106,23 +101,18 @@ class Shadow:
     ellipse: tuple[float, float, float, float, float]
 
 
-_MAX_OUTLINE_POINTS = 64  # per blob: 96 measured no better on the reproduction sets, 48 worse
-# An edge's plateaus, in samples from the first sample at or above the candidate level along the
-# ray: inside 8..5 before it, outside 4..7 after it (about 4.5-7.5 px either side of the edge,
-# beyond a contact's blurred penumbra, close enough to share its lighting).
-_INNER = np.arange(-8, -4)
-_OUTER = np.arange(4, 8)
-_WINDOW = np.arange(-4, 4)  # where the edge at the final level is searched, around that sample
-_MIN_PLATEAU_SAMPLES = 16
+def ray_offsets(downscale: int) -> tuple[np.ndarray, int]:
+    """Where each ray is sampled, in pixels from a point of the subsampled blob's outline, and
+    how many of those samples search the edge. That point is inside the blob and the contact's
+    edge lies 0 to ``downscale * sqrt(2)`` px beyond it, so the edge is searched from 3 px
+    inside to 1 px past that; the lit mat is read 3, 5 and 7 px further out (beyond the
+    penumbra, still close). For ``downscale`` 4: -3..+7, then +10, +12, +14."""
+    edge = np.arange(-3, math.ceil(downscale * math.sqrt(2)) + 2, dtype=np.float32)
+    return np.concatenate([edge, edge[-1] + np.array([3, 5, 7], np.float32)]), edge.size
 
 
-def ray_offsets(downscale: int) -> np.ndarray:
-    """Where each ray is sampled, in pixels from a point of the subsampled blob's outline. That
-    point is inside the blob and the contact's edge lies 0 to ``downscale * sqrt(2)`` px beyond
-    it; the samples reach both plateaus of an edge anywhere in that range. For ``downscale`` 4:
-    -9..+14 px."""
-    return np.arange(-1 + _INNER[0], math.ceil(downscale * math.sqrt(2)) + _OUTER[-1] + 2,
-                     dtype=np.float32)
+_MAX_OUTLINE_POINTS = 96  # per blob: enough for a sub-pixel ellipse; more only costs time
+_MIN_LIT_SAMPLES = 8
 
 
 class ShadowFinder:
@@ -158,7 +148,7 @@ class ShadowFinder:
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
         self._origin = np.array(region.box[:2], np.float32)
         self._ramp = np.arange(_MAX_OUTLINE_POINTS, dtype=np.float32)
-        self._offsets = ray_offsets(d)
+        self._offsets, self._edge = ray_offsets(d)
 
     def find(self, frame_bgr: np.ndarray) -> list[Shadow]:
         """Contact shadows of ``frame_bgr (H, W, 3)`` uint8, largest first (maybe none)."""
@@ -227,17 +217,16 @@ class ShadowFinder:
                  cores: list[float]) -> list[Shadow]:
         """The full-resolution look at blobs of the subsampled grid (their outer ``contours``,
         ``centres (B, 2)`` in frame pixels and ``cores`` levels): the frame sampled along rays
-        from each blob's centre through its densified outline; each blob's edge level halfway
-        between the plateaus inside and outside its edge; the sub-pixel edge at that level.
-        Every blob's rays go through the same few calls."""
+        from each blob's centre through its densified outline, the lit level beyond the edge,
+        the sub-pixel edge at the level halfway between core and lit. Every blob's rays go
+        through the same few calls."""
         p = self.params
         d = p.downscale
         x0, y0 = self.region.box[:2]
         pts, unit, sizes = self._rays(contours, centres)
-        off = self._offsets
         # Sample maps as separate x and y arrays (M, S): long inner loops, no interleaving.
-        mx = pts[:, 0:1] + unit[:, 0:1] * off
-        my = pts[:, 1:2] + unit[:, 1:2] * off
+        mx = pts[:, 0:1] + unit[:, 0:1] * self._offsets
+        my = pts[:, 1:2] + unit[:, 1:2] * self._offsets
         rx, ry = mx - np.float32(x0), my - np.float32(y0)
         # Red (bilinear), the lit envelope (bilinear from the subsampled grid, whose sample
         # (i, j) is pixel (d * j, d * i) of the mat region) and the mat mask (nearest).
@@ -248,41 +237,20 @@ class ShadowFinder:
         on_mat = cv2.remap(self.region.mask, rx, ry, cv2.INTER_NEAREST,
                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         s = red[:, :, 2] / env
-        flat, mat = s.ravel(), on_mat.ravel()
-        # Each ray's edge sample: its first at or above the candidate level; rays whose
-        # plateaus would leave the samples find no edge.
-        width = s.shape[1]
-        j = np.argmin(s < p.contact_ratio, axis=1)
-        usable = (j >= -_INNER[0]) & (j < width - _OUTER[-1])
-        base = np.arange(0, s.size, width) + np.clip(j, -_INNER[0], width - 1 - _OUTER[-1])
-        inner, outer = base[:, None] + _INNER, base[:, None] + _OUTER
-        s_in, s_out = flat[inner], flat[outer]
-        in_ok = (mat[inner] > 0) & usable[:, None]
-        out_ok = (mat[outer] > 0) & (s_out >= p.contact_ratio) & usable[:, None]
+        # The lit mat beyond the edge: samples on the mat and out of any shadow.
+        far = s[:, self._edge :]
+        lit_ok = (on_mat[:, self._edge :] > 0) & (far >= p.contact_ratio)
         starts = [0, *accumulate(sizes[:-1])]
-        sums = np.add.reduceat(np.stack([np.count_nonzero(in_ok, axis=1),
-                                         np.where(in_ok, s_in, 0.0).sum(axis=1),
-                                         np.count_nonzero(out_ok, axis=1),
-                                         np.where(out_ok, s_out, 0.0).sum(axis=1)], axis=1),
-                               starts).tolist()
-        blobs = []  # (start, size, core, lit) of the blobs whose plateaus were measured
-        for a, size, core, (n_in, t_in, n_out, t_out) in zip(starts, sizes, cores, sums, strict=True):
-            if n_out < _MIN_PLATEAU_SAMPLES:
-                continue  # no lit mat around it to measure against
-            if n_in >= _MIN_PLATEAU_SAMPLES:
-                core = t_in / n_in  # else (a blob too thin for a plateau) the grid's core
-            lit = t_out / n_out
-            if lit - core >= 0.2:
-                blobs.append((a, size, core, lit))
-        if not blobs:
-            return []
-        levels = np.zeros(len(sizes), np.float32)
-        keep = [starts.index(a) for a, *_ in blobs]
-        levels[keep] = [0.5 * (core + lit) for _, _, core, lit in blobs]
-        outline, ok = _iso_outline(pts, unit, flat, mat, base, np.repeat(levels, sizes), off)
-        ok &= usable
+        n_lit = np.add.reduceat(np.count_nonzero(lit_ok, axis=1), starts).tolist()
+        lit_sum = np.add.reduceat(np.where(lit_ok, far, 0.0).sum(axis=1), starts).tolist()
+        lits = [t / max(n, 1) for t, n in zip(lit_sum, n_lit, strict=True)]
+        levels = np.repeat(np.array([0.5 * (c + t) for c, t in zip(cores, lits, strict=True)],
+                                    np.float32), sizes)
+        outline, ok = _iso_outline(pts, unit, s, on_mat, levels, self._offsets, self._edge)
         shadows = []
-        for a, size, core, lit in blobs:
+        for a, size, core, lit, n in zip(starts, sizes, cores, lits, n_lit, strict=True):
+            if n < _MIN_LIT_SAMPLES or lit - core < 0.2:
+                continue
             sel = ok[a : a + size]
             found = int(np.count_nonzero(sel))
             if found < 8:
@@ -317,23 +285,23 @@ class ShadowFinder:
         return pts, dvec / norm[:, None], sizes
 
 
-def _iso_outline(pts: np.ndarray, unit: np.ndarray, flat: np.ndarray, mat: np.ndarray,
-                 base: np.ndarray, level: np.ndarray, offsets: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Where the ratio samples ``flat`` (a raveled ``(M, S)`` array, sampled at ``offsets``
-    along the rays ``pts + unit * offsets``) first rise through each ray's ``level (M,)`` in the
-    window ``_WINDOW`` around its sample ``base (M,)`` (flat index), sub-pixel: points ``(M,
-    2)`` and whether each ray found such a crossing, starting inside the shadow, with both of
-    its samples on the mat ``(M,)``."""
-    window = base[:, None] + _WINDOW
-    below = flat[window] < level[:, None]
-    k = np.argmin(below, axis=1)  # the window's first sample not below the level
-    ok = below[:, 0] & (k > 0)
-    at = base + _WINDOW[0] + k  # its flat index
-    s0, s1 = flat[at - 1], flat[at]
-    ok &= (mat[at] > 0) & (mat[at - 1] > 0)
+def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.ndarray,
+                 level: np.ndarray, offsets: np.ndarray, edge: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the ratio samples ``s (M, S)`` along the rays ``pts + unit * offsets`` first rise
+    through each ray's ``level (M,)`` within the first ``edge`` samples, sub-pixel: points
+    ``(M, 2)`` and whether each ray found such a crossing, starting inside the shadow, with
+    both of its samples on the mat ``(M,)``."""
+    width = s.shape[1]
+    below = s[:, :edge] < level[:, None]
+    # The first sample not below the level; a crossing when the ray starts below it.
+    j = np.argmin(below, axis=1)
+    ok = below[:, 0] & (j > 0)
+    idx = np.arange(0, s.size, width) + j  # flat index of that sample
+    flat, mat = s.ravel(), on_mat.ravel()
+    s0, s1 = flat[idx - 1], flat[idx]
+    ok &= (mat[idx] > 0) & (mat[idx - 1] > 0)
     frac = np.clip((level - s0) / np.maximum(s1 - s0, np.float32(1e-9)), 0.0, 1.0)
-    t = offsets[at % offsets.size - 1] + frac
+    t = offsets[j - 1] + frac
     return pts + unit * t[:, None], ok
 
 
