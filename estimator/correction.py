@@ -271,9 +271,10 @@ def fit_default_coefficients(rays: np.ndarray, starts: np.ndarray, truth: np.nda
 
 def fit_correction(frames: Iterable[np.ndarray], truth: np.ndarray, camera: CameraModel,
                    method: str = "default", mat_distance_mm: float = 250.0,
-                   contact_size_mm: float = 100.0) -> Correction:
+                   contact_size_mm: float = 100.0, settings: Any = None) -> Correction:
     """Fit every coefficient of ``method`` from ``frames`` (an iterable of ``(H, W, 3)`` uint8
-    BGR images, consumed once) and their ``truth (N, 3)`` X, Y, Z in mm.
+    BGR images, consumed once) and their ``truth (N, 3)`` X, Y, Z in mm, measured with the
+    per-frame ``settings`` (an ``estimator.pipeline.EstimatorSettings``; defaults when None).
 
     The largest contact of each frame is matched to its truth; frames without a contact are
     counted in ``fit_stats['frames_missed']``. Raises ``ValueError`` when too few frames remain
@@ -284,7 +285,7 @@ def fit_correction(frames: Iterable[np.ndarray], truth: np.ndarray, camera: Came
     truth = np.asarray(truth, dtype=np.float64)
     if truth.ndim != 2 or truth.shape[1] != 3 or not np.all(np.isfinite(truth)):
         raise ValueError("fit_correction: truth must be a finite (N, 3) array")
-    estimator = Estimator(camera, Correction.nominal(method, mat_distance_mm, contact_size_mm))
+    estimator = Estimator(camera, Correction.nominal(method, mat_distance_mm, contact_size_mm), settings)
     measured: list[Any] = []
     used: list[int] = []
     n_frames = 0

@@ -15,7 +15,7 @@ from estimator.pipeline import EstimatorSettings
 from estimator.shadow import ShadowParams
 from server.settings import DEFAULT_CONFIG_FILE, SettingsError, load_settings, settings_from_mapping
 from trampoline.cli import main
-from trampoline.commands.analyze import load_estimator_settings
+from trampoline.config_file import load_estimator_settings
 
 REPO = Path(__file__).resolve().parents[2]
 # Keys of [estimator] that are not per-frame tunables: which method and calibration files.

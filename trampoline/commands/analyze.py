@@ -48,52 +48,6 @@ def _positive(value: float | None, flag: str) -> float | None:
     return value
 
 
-def _config_table(path: Path, name: str) -> dict:
-    """The ``[name]`` table of a TOML config file ({} when absent)."""
-    import tomllib
-
-    from trampoline.errors import InputError
-
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise InputError(f"{path}: not a readable TOML file ({exc})") from None
-    section = data.get(name, {})
-    if not isinstance(section, dict):
-        raise InputError(f"{path}: [{name}] is not a table")
-    return section
-
-
-def load_estimator_settings(path: Path | None):
-    """The [estimator] section of a TOML config file as estimator.pipeline.EstimatorSettings,
-    checked like the server checks it (defaults without a file)."""
-    from server.settings import SettingsError, settings_from_mapping
-    from trampoline.errors import InputError
-
-    section = _config_table(path, "estimator") if path is not None else {}
-    try:
-        settings = settings_from_mapping({"estimator": section}, base_dir=Path.cwd())
-    except SettingsError as exc:
-        raise InputError(f"{path}: {exc}") from None
-    return settings.estimator.to_estimator()
-
-
-def load_analytics_settings(path: Path | None):
-    """The [analytics] section of a TOML config file as AnalyticsSettings (defaults without a file)."""
-    from analytics import AnalyticsSettings
-    from trampoline.errors import InputError
-
-    if path is None:
-        return AnalyticsSettings()
-    section = _config_table(path, "analytics")
-    try:
-        return AnalyticsSettings.from_mapping(section)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{path}: {exc}") from None
-
-
 def run(args: argparse.Namespace) -> int:
     import csv
     import math
@@ -103,9 +57,9 @@ def run(args: argparse.Namespace) -> int:
 
     from analytics import JumpAnalyzer, SessionTracker
     from analytics.export import LANDING_COLUMNS, landing_row
-    from estimator.pipeline import Estimator
     from trampoline.calibration_files import load_camera, load_correction
     from trampoline.commands.estimate import build_estimator, check_camera_matches
+    from trampoline.config_file import load_analytics_settings, load_estimator_settings
     from trampoline.errors import InputError
     from trampoline.json_file import write_json_atomic
     from trampoline.progress import ProgressBar
@@ -132,8 +86,7 @@ def run(args: argparse.Namespace) -> int:
         if first.ndim != 3 or first.shape[2] != 3:
             raise InputError(f"{args.video}: frames are not 3-channel colour images")
         check_camera_matches(camera, args.camera, (first.shape[1], first.shape[0]))
-        sized = build_estimator(camera, correction, args.foot_size_mm)
-        estimator = Estimator(sized.camera, sized.correction, estimator_settings)
+        estimator = build_estimator(camera, correction, args.foot_size_mm, estimator_settings)
         analyzer = JumpAnalyzer(fps, settings)
         tracker = SessionTracker(args.weight_kg, args.target_bpm, start_t_s=0.0, settings=settings)
         total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)

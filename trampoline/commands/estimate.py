@@ -11,7 +11,9 @@ frame,x_mm,y_mm,z_mm then area_px, confidence and the fitted ellipse (pixels); o
 contact, largest first; a frame with no contact gets one row with x, y, z empty. The method
 (paper or default) is the one stored in the correction file. The contact size is the set's
 scene.json contact_size_mm when given (or --contact-size-mm), else the one the correction was
-fitted with. A progress bar is drawn when stderr is a terminal.
+fitted with. The per-frame tunables come from the [estimator] section of --config (the code's
+defaults, which config/trampoline.toml states, otherwise). A progress bar is drawn when stderr is
+a terminal.
 """
 
 
@@ -25,14 +27,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--correction", metavar="correction.json", type=Path, required=True, help="correction file")
     p.add_argument("--contact-size-mm", metavar="L", type=float, help="real contact size, mm (overrides scene.json)")
     p.add_argument("-o", "--output", metavar="estimates.csv", type=Path, required=True, help="CSV file to write")
+    p.add_argument("--config", metavar="trampoline.toml", type=Path,
+                   help="config file whose [estimator] section sets the per-frame tunables (as the server reads it)")
     p.set_defaults(func=run)
 
 
-def build_estimator(camera, correction, contact_size_mm: float | None):
-    """An Estimator for ``camera`` and ``correction``, resized to ``contact_size_mm`` when given."""
+def build_estimator(camera, correction, contact_size_mm: float | None, settings=None):
+    """An Estimator for ``camera`` and ``correction`` (per-frame ``settings``: an
+    estimator.pipeline.EstimatorSettings, the defaults when None), resized to
+    ``contact_size_mm`` when given."""
     from estimator.pipeline import Estimator
 
-    estimator = Estimator(camera, correction)
+    estimator = Estimator(camera, correction, settings)
     if contact_size_mm is not None and contact_size_mm != getattr(correction, "contact_size_mm", None):
         estimator = estimator.with_contact_size(contact_size_mm)
     return estimator
@@ -77,8 +83,10 @@ def run(args: argparse.Namespace) -> int:
 
     from trampoline.calibration_files import load_camera, load_correction
     from trampoline.capture_set import FRAME_SIZE, open_capture_set
+    from trampoline.config_file import load_estimator_settings
     from trampoline.errors import InputError
 
+    settings = load_estimator_settings(args.config)
     camera = load_camera(args.camera)
     correction = load_correction(args.correction)
     capture = open_capture_set(args.capture_set)
@@ -86,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     size = args.contact_size_mm if args.contact_size_mm is not None else capture.scene.contact_size_mm
     if size is not None and (not math.isfinite(size) or size <= 0):
         raise InputError(f"--contact-size-mm: must be a finite number > 0, got {size}")
-    estimator = build_estimator(camera, correction, size)
+    estimator = build_estimator(camera, correction, size, settings)
     contacts = estimate_to_csv(capture, estimator, args.output)
     print(f"{len(capture.frame_ids)} frames, {contacts} contacts -> {args.output}")
     return 0

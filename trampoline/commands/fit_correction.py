@@ -11,7 +11,9 @@ one truth contact are used) and write a versioned correction file {"format":
 "trampoline.correction", "version": 1, "method": ...}. The camera-to-mat distance and the real
 contact size come from the set's scene.json unless given here (flags override scene.json).
 Methods: "default" (calibrated back-projection onto the mat) and "paper" (the I3D-FCE paper's
-similarity ratio and linear corrections, Section II).
+similarity ratio and linear corrections, Section II). The per-frame tunables the frames are
+measured with come from the [estimator] section of --config (the code's defaults otherwise):
+fit with the settings you estimate with.
 """
 
 
@@ -26,6 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--contact-size-mm", metavar="L", type=float, help="real size of the contact, mm (overrides scene.json)")
     p.add_argument("--method", choices=("paper", "default"), default="default", help="estimator method (default: default)")
     p.add_argument("-o", "--output", metavar="correction.json", type=Path, required=True, help="correction file to write")
+    p.add_argument("--config", metavar="trampoline.toml", type=Path,
+                   help="config file whose [estimator] section sets the per-frame tunables the fit measures with")
     p.set_defaults(func=run)
 
 
@@ -45,8 +49,10 @@ def resolve_scene_value(flag: float | None, scene_value: float | None, name: str
     return scene_value
 
 
-def fit_capture_set(capture, camera, method: str, mat_distance_mm: float, contact_size_mm: float):
-    """Fit a Correction on the frames of ``capture`` with exactly one truth contact."""
+def fit_capture_set(capture, camera, method: str, mat_distance_mm: float, contact_size_mm: float,
+                    settings=None):
+    """Fit a Correction on the frames of ``capture`` with exactly one truth contact, measured
+    with the per-frame ``settings`` (estimator.pipeline.EstimatorSettings; defaults when None)."""
     from estimator.correction import fit_correction
     from trampoline.errors import InputError
 
@@ -56,7 +62,7 @@ def fit_capture_set(capture, camera, method: str, mat_distance_mm: float, contac
     try:
         return fit_correction(
             capture.frames(frame_ids), truth, camera, method=method,
-            mat_distance_mm=mat_distance_mm, contact_size_mm=contact_size_mm,
+            mat_distance_mm=mat_distance_mm, contact_size_mm=contact_size_mm, settings=settings,
         )
     except ValueError as exc:
         raise InputError(f"{capture.root}: {exc}") from None
@@ -65,12 +71,14 @@ def fit_capture_set(capture, camera, method: str, mat_distance_mm: float, contac
 def run(args: argparse.Namespace) -> int:
     from trampoline.calibration_files import load_camera, save_correction
     from trampoline.capture_set import open_capture_set
+    from trampoline.config_file import load_estimator_settings
 
+    settings = load_estimator_settings(args.config)
     camera = load_camera(args.camera)
     capture = open_capture_set(args.capture_set)
     mat = resolve_scene_value(args.mat_distance_mm, capture.scene.mat_distance_mm, "mat_distance_mm", capture.root)
     size = resolve_scene_value(args.contact_size_mm, capture.scene.contact_size_mm, "contact_size_mm", capture.root)
-    correction = fit_capture_set(capture, camera, args.method, mat, size)
+    correction = fit_capture_set(capture, camera, args.method, mat, size, settings)
     save_correction(args.output, correction)
     n = len(capture.single_contact_frames()[0])
     print(f"fitted method {args.method!r} on {n} frames (mat distance {mat:g} mm, contact size {size:g} mm)")
