@@ -9,7 +9,7 @@ from est_scenes import CAMERA, MAT_DISTANCE, render, sole_centroid
 from estimator.contact import FrameEstimate
 from estimator.correction import Correction
 from estimator.pipeline import Estimator, EstimatorSettings
-from estimator.shadow import ShadowFinder, find_mat_region
+from estimator.shadow import ShadowFinder, ShadowParams, find_mat_region
 
 
 def default_estimator(size=100.0):
@@ -150,3 +150,16 @@ def test_the_per_frame_plane_map_agrees_with_the_rays_that_fitting_uses(rotvec):
         x, y, z = exact[0]
         np.testing.assert_allclose([fast[0].x_mm, fast[0].y_mm, fast[0].z_mm], [x, y, max(z, 0.0)],
                                    atol=0.05)
+
+
+@pytest.mark.parametrize("downscale", [1, 2, 3, 8])
+def test_any_grid_step_finds_the_same_contact(downscale):
+    # The rays' sample window follows the grid step (a coarse outline point lies up to
+    # downscale * sqrt(2) px inside the edge); a configured step must not break the finder.
+    settings = EstimatorSettings(shadow=ShadowParams(downscale=downscale))
+    est = Estimator(CAMERA, Correction.nominal("default", MAT_DISTANCE, 100.0), settings)
+    for xyz in [(100.0, 50.0, 30.0), (0.0, -300.0, 30.0)]:
+        contacts = est.process(render([xyz], noise=2.0, gradient=0.3)).contacts
+        assert len(contacts) == 1
+        c = contacts[0]
+        assert np.hypot(c.x_mm - xyz[0], c.y_mm - xyz[1]) < 2.0 and abs(c.z_mm - xyz[2]) < 2.0
