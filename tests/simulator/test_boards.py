@@ -1,6 +1,5 @@
 """Checkerboards rendered through the simulated lens calibrate back to the renderer's intrinsics."""
 
-import math
 
 import cv2
 import numpy as np

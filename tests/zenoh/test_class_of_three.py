@@ -8,7 +8,6 @@ one killed with SIGKILL shows offline, and online again when restarted.
 import asyncio
 import os
 import sys
-import time
 from pathlib import Path
 
 import httpx

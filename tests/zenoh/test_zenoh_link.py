@@ -3,7 +3,6 @@
 import asyncio
 import json
 import queue
-import threading
 import time
 
 import pytest
