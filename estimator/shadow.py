@@ -14,7 +14,9 @@ Why this shape:
 - The outline is placed at the level halfway between the blob's core and the lit mat just
   beyond its edge, found by linear interpolation along rays from the blob centre through its
   coarse outline: the 50 % point of a blurred edge, so the outline and the size do not move
-  with contrast, exposure or blur.
+  with contrast or exposure, nor with blur but for its curvature term (a blurred disk's 50 %
+  contour shrinks by ~sigma^2 / (2 r): ~1 mm of depth from 1.2 to 2 px of blur at 40 mm deep),
+  which the correction's size scale absorbs for a given camera.
 - Speed: the subsampled grid (every ``downscale``-th pixel of the mat's bounding box, into
   preallocated buffers) finds the blobs, their cores and coarse outlines; the full-resolution
   frame is only sampled along the rays, every blob of a frame in the same few calls. Per-call

@@ -163,3 +163,15 @@ def test_any_grid_step_finds_the_same_contact(downscale):
         assert len(contacts) == 1
         c = contacts[0]
         assert np.hypot(c.x_mm - xyz[0], c.y_mm - xyz[1]) < 2.0 and abs(c.z_mm - xyz[2]) < 2.0
+
+
+def test_the_50_percent_edge_does_not_move_with_contrast_or_exposure():
+    # The outline sits halfway between the shadow's and the lit mat's levels: a darker or lighter
+    # contact, a brighter or dimmer room give the same position and depth.
+    est = default_estimator()
+    xyz = (120.0, -80.0, 40.0)
+    got = np.array([[c.x_mm, c.y_mm, c.z_mm] for level in (0.05, 0.12, 0.2) for lit in (120.0, 220.0)
+                    for c in est.process(render([xyz], noise=1.5, shadow_level=level, lit=lit)).contacts])
+    assert got.shape == (6, 3)
+    assert np.ptp(got[:, :2], axis=0).max() < 0.3 and np.ptp(got[:, 2]) < 0.4
+    assert np.abs(got - xyz).max() < 1.0
