@@ -110,21 +110,23 @@ class Estimator:
         self._frames_since_region += 1
         return self._finder
 
+    def _shadows(self, frame: np.ndarray) -> list[Shadow]:
+        """The default mode's shadows of one (checked) frame, largest first."""
+        finder = self._shadow_finder(frame)
+        return finder.find(frame) if finder is not None else []
+
     def measure(self, frame_bgr: np.ndarray) -> tuple[Measurement, ...]:
         """The shadows of one frame before the correction, largest first."""
         self._check(frame_bgr)
         if self._paper is not None:
             return tuple(Measurement(c.ellipse, c.area_px, c.confidence, prime=c.prime)
                          for c in self._paper.measure(frame_bgr))
-        finder = self._shadow_finder(frame_bgr)
-        if finder is None:
-            return ()
-        shadows = finder.find(frame_bgr)
+        shadows = self._shadows(frame_bgr)
         if not shadows:
             return ()
         # One unprojection for every outline of the frame (its cost is per call, not per point).
-        sizes = [s.outline.shape[0] for s in shadows]
-        rays = self.camera.unproject(np.concatenate([s.outline for s in shadows]))
+        outlines, sizes = _outlines(shadows)
+        rays = self.camera.unproject(outlines)
         ends = list(accumulate(sizes))
         return tuple(Measurement(image_ellipse(*s.ellipse), s.area_px, s.confidence,
                                  rays=rays[end - size : end])
@@ -165,8 +167,7 @@ class Estimator:
             found = [(m.ellipse, m.area_px, m.confidence) for m in ms]
         else:
             self._check(frame_bgr)
-            finder = self._shadow_finder(frame_bgr)
-            shadows = finder.find(frame_bgr) if finder is not None else []
+            shadows = self._shadows(frame_bgr)
             t1 = time.perf_counter_ns()
             xyz = self._locate_shadows(shadows)
             found = [(image_ellipse(*s.ellipse), s.area_px, s.confidence) for s in shadows]
@@ -185,9 +186,8 @@ class Estimator:
         """``(F, 3)`` X, Y, Z of the default mode's shadows (NaN rows where the geometry fails)."""
         if not shadows:
             return np.zeros((0, 3))
-        sizes = [s.outline.shape[0] for s in shadows]
-        outline = np.concatenate([s.outline for s in shadows]) if len(shadows) > 1 else shadows[0].outline
-        plane = cv2.remap(self._plane, outline.reshape(-1, 1, 2), None, cv2.INTER_LINEAR,
+        outlines, sizes = _outlines(shadows)
+        plane = cv2.remap(self._plane, outlines.reshape(-1, 1, 2), None, cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_CONSTANT, borderValue=(np.nan, np.nan))
         pts = plane.reshape(-1, 2).astype(np.float64)
         shapes = shapes_on_plane(pts, np.isfinite(pts[:, 0]), [0, *accumulate(sizes[:-1])])
@@ -197,3 +197,11 @@ class Estimator:
         """A fresh estimator with some settings changed."""
         return Estimator(self.camera, self.correction, replace(self.settings, **changes),
                          _plane_map=self._plane)
+
+
+def _outlines(shadows: list[Shadow]) -> tuple[np.ndarray, list[int]]:
+    """Every outline of a frame in one ``(M, 2)`` array (one call per frame downstream, not per
+    shadow) and the number of points of each."""
+    sizes = [s.outline.shape[0] for s in shadows]
+    points = np.concatenate([s.outline for s in shadows]) if len(shadows) > 1 else shadows[0].outline
+    return points, sizes
