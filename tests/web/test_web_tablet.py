@@ -324,3 +324,45 @@ def test_the_session_form_allows_what_the_api_allows(server: Server, pages: Page
             "([sel, lo, hi]) => document.querySelector(sel).min === lo && document.querySelector(sel).max === hi",
             arg=[field, *want], timeout=10_000,
         )
+
+
+# A live chart is 95 px tall on the tablet: uPlot's own ticks left one y label ("0") and, for a
+# lone point, an x range of a whole day (the phone's axis read 00:00:00 three times).
+CHART_PROBE = """async () => {
+  const { RollingChart } = await import('/js/charts.js');
+  const out = {};
+  for (const [name, values] of Object.entries({ lone: [30], rising: [0, 8, 16, 25], flat: [36, 30, 30, 30], steady: [29.6, 30.4, 30.1] })) {
+    const el = document.createElement('div');
+    el.style.width = '320px';
+    document.body.append(el);
+    const chart = new RollingChart(el, { label: 'x', unit: 'mm', height: 95 });
+    const t0 = 1_800_000_000;
+    values.forEach((v, i) => chart.push(v, t0 + 10 * i));
+    await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+    const p = chart.plot;
+    out[name] = {
+      x: [p.scales.x.min - t0, p.scales.x.max - t0],
+      y: [p.scales.y.min, p.scales.y.max],
+      yLabels: p.axes[1]._values ?? null, // the drawn labels (uPlot keeps them here)
+      plotHeight: p.bbox.height / devicePixelRatio,
+    };
+  }
+  return out;
+}"""
+
+
+def test_short_live_charts_show_their_scale_and_a_lone_point_a_minute_wide(server: Server, pages: Pages) -> None:
+    page = pages.open(server.url + "/")
+    got = page.evaluate(CHART_PROBE)
+    assert got["lone"]["x"] == [-30, 30], got["lone"]
+    for name, values in {"lone": [30], "rising": [0, 8, 16, 25], "flat": [36, 30, 30, 30], "steady": [29.6, 30.4, 30.1]}.items():
+        lo, hi = got[name]["y"]
+        assert lo <= min(values) and max(values) <= hi and hi > lo, (name, got[name])
+        # The ends are round and overshoot the data by less than half its span (or a fifth of it).
+        assert hi - max(values) <= max(0.5 * (max(values) - min(values)), 0.2 * max(values)), (name, got[name])
+        labels = got[name]["yLabels"]
+        assert labels is not None and len(labels) == 2 and labels[0] != labels[1], (name, got[name])
+        assert got[name]["plotHeight"] >= 45, (name, got[name])
+    assert got["rising"]["y"] == [0, 30] and got["flat"]["y"] == [30, 36]
+    # Noise of a few tenths of a millimetre is not blown up to the chart's height.
+    assert got["steady"]["y"][1] - got["steady"]["y"][0] >= 4, got["steady"]

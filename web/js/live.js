@@ -44,9 +44,9 @@ const state = {
 };
 
 let drawFrames = 0;
-let drawFps = 0;
+let drawFps = null; // not measured before the first second (the header said "draw 0 fps")
 setInterval(() => ((drawFps = drawFrames), (drawFrames = 0)), 1000);
-bindConnection(stream, { extra: () => `draw ${drawFps} fps` });
+bindConnection(stream, { extra: () => (drawFps === null ? "" : `draw ${drawFps} fps`) });
 
 // ---- stream -> page -------------------------------------------------------------------------
 
