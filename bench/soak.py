@@ -504,13 +504,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"soak: {args.clients} clients ({args.slow_clients} slow) for {args.minutes:g} min", flush=True)
             result = asyncio.run(soak(args, f"http://127.0.0.1:{port}", f"ws://127.0.0.1:{port}/ws", proc.pid))
         finally:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(10)
-            log.close()
+            stop_server(proc, log)
     shown = {k: v for k, v in result.items() if k != "rss_samples_kib"}
     width = max(len(k) for k in shown)
     for key, value in shown.items():
