@@ -64,18 +64,18 @@ class JumpAnalyzer:
         """Left, right and both feet's lengths (learned or prior); empty without a depth model."""
         return self._learner.estimates() if self._learner is not None else ()
 
-    def _place(self, seen: list[tuple[int, str | None, Contact]]) -> list[tuple[float, float, float]]:
+    def _place(self, seen: list[tuple[int, str | None, Contact]]) -> list[tuple[float, float, float] | None]:
         learner = self._learner
         assert learner is not None
         learner.observe(self._t_s, [(i, side, c.plane, c.confidence) for i, side, c in seen],
                         self._in_view)
-        out = []
+        out: list[tuple[float, float, float] | None] = []
         for foot_id, side, c in seen:
             if c.plane is None:
                 out.append((c.x_mm, c.y_mm, c.z_mm))
                 continue
-            x, y, z = learner.place(foot_id, side, c.plane)
-            out.append((x, y, max(z, 0.0)))
+            xyz = learner.place(foot_id, side, c.plane)  # None: off the mat under this length
+            out.append(None if xyz is None else (xyz[0], xyz[1], max(xyz[2], 0.0)))
         return out
 
     @property

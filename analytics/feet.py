@@ -105,14 +105,16 @@ class FootTracker:
 
     def update(
         self, frame: int, t_s: float, contacts: Sequence[Contact],
-        place: Callable[[list[tuple[int, str | None, Contact]]], list[tuple[float, float, float]]] | None = None,
+        place: Callable[[list[tuple[int, str | None, Contact]]],
+                        list[tuple[float, float, float] | None]] | None = None,
     ) -> tuple[tuple[FootState, ...], tuple[TrackedContact, ...]]:
         """Feed one frame. Returns the feet to show and this frame's contacts with their foot ids.
 
         ``place``, when given, gets this frame's (foot id, side, contact) once feet and sides
         are known and returns where each contact is (X, Y, Z): a contact placed again under its
-        foot's own length. Feet are matched on the contacts as measured; what is shown and what
-        the landings see is the placed position."""
+        foot's own length, or None for one that this places off the mat (no foot: left out as
+        if not seen). Feet are matched on the contacts as measured; what is shown and what the
+        landings see is the placed position."""
         s = self._s
         kept = [c for c in contacts if c.confidence >= s.min_confidence][: s.max_contacts]
         # a foot seen in a single frame is more likely noise: it is forgotten sooner
@@ -130,6 +132,7 @@ class FootTracker:
             matched_contact[j] = tracks[i]
         seen: list[tuple[_Track, Contact]] = []
         fresh: set[int] = set()
+        before: dict[int, tuple[float, float, int]] = {}
         for j, c in enumerate(kept):
             tr = matched_contact.get(j)
             if tr is None:
@@ -138,12 +141,22 @@ class FootTracker:
                 self._tracks.append(tr)
                 fresh.add(tr.id)
             else:
+                before[tr.id] = (tr.x, tr.y, tr.hits)
                 tr.hits += 1
                 tr.x, tr.y = c.x_mm, c.y_mm  # the gate follows the contact as measured
             seen.append((tr, c))
         self._assign_sides([tr for tr, _ in seen])
-        placed = (place([(tr.id, tr.side, c) for tr, c in seen]) if place is not None
-                  else [(c.x_mm, c.y_mm, c.z_mm) for _, c in seen])
+        where = (place([(tr.id, tr.side, c) for tr, c in seen]) if place is not None
+                 else [(c.x_mm, c.y_mm, c.z_mm) for _, c in seen])
+        placed = [p for p in where if p is not None]
+        if len(placed) < len(seen):
+            for tr, _ in (tc for tc, p in zip(seen, where, strict=True) if p is None):
+                # Placed off the mat: no foot, as if not seen (its track neither begun nor moved).
+                if tr.id in fresh:
+                    self._tracks.remove(tr)
+                else:
+                    tr.x, tr.y, tr.hits = before[tr.id]
+            seen = [tc for tc, p in zip(seen, where, strict=True) if p is not None]
         for (tr, c), (px, py, pz) in zip(seen, placed, strict=True):
             if tr.id in fresh:
                 tr.sx, tr.sy = px, py

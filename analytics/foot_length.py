@@ -39,7 +39,7 @@ import numpy as np
 
 from analytics.settings import AnalyticsSettings
 from estimator.contact import PlaneShape
-from estimator.depth import DepthModel
+from estimator.depth import DepthModel, on_mat
 
 FOOT_LENGTH_RANGE_MM = (100.0, 400.0)
 SIDES = ("left", "right")
@@ -283,9 +283,27 @@ class FootLengthLearner:
                     "the prior length is used")
         return "too few whole-sole contacts at rest yet to learn the length: the prior is used"
 
-    def place(self, foot_id: int, side: str | None, plane: PlaneShape) -> tuple[float, float, float]:
-        """X, Y, Z of a contact of the foot under its run's length."""
-        return self.depth.locate(plane, self.run_length_mm(foot_id, side))
+    def place(self, foot_id: int, side: str | None, plane: PlaneShape) -> tuple[float, float, float] | None:
+        """X, Y, Z of a contact of the foot under its run's length; None when that places it
+        off the mat (beyond the reach its frame showed, ``estimator.depth.on_mat``): then this
+        frame's sample of the foot is discarded too."""
+        x, y, z = self.depth.locate(plane, self.run_length_mm(foot_id, side))
+        if on_mat(x, y, plane.mat_reach_mm):
+            return x, y, z
+        self._discard(foot_id)
+        return None
+
+    def _discard(self, foot_id: int) -> None:
+        """This frame's sample of the foot was no foot: a run it began is forgotten, a run it
+        continued keeps it as a gap (not a whole sole)."""
+        run = self._runs.get(foot_id)
+        if run is None or not run.t:
+            return
+        if len(run.t) == 1:
+            del self._runs[foot_id]
+            self._runs_seen -= 1
+            return
+        run.u[-1], run.aspect[-1], run.good[-1] = math.nan, math.nan, False
 
     def length_mm(self, side: str | None) -> float:
         """The length the next contact run of a foot on ``side`` uses (None: both feet's)."""

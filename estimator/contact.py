@@ -30,7 +30,10 @@ class PlaneShape:
     rotation undone): area centroid ``(u, v)``, ``length`` along the principal axis (the size
     that gives depth) and ``width`` across it; ``axis_rad`` the axis's direction and ``ends`` how
     far the outline reaches from the centroid along +axis and -axis (a sole cut short at one end
-    can be completed). Dimensionless (mm per mm of lens distance)."""
+    can be completed). Dimensionless (mm per mm of lens distance), but for ``mat_reach_mm``: how
+    far from the mat's centre a contact can be on the mat seen in its frame (mm; inf when no mat
+    was seen), the bound a placement under another length must keep too
+    (``estimator.depth.on_mat``)."""
 
     u: float
     v: float
@@ -38,6 +41,7 @@ class PlaneShape:
     width: float
     axis_rad: float = 0.0
     ends: tuple[float, float] = (math.nan, math.nan)
+    mat_reach_mm: float = math.inf
 
 
 @dataclass(frozen=True, slots=True)

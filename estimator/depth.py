@@ -16,7 +16,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from estimator.contact import PlaneShape
+
+
+def on_mat(x_mm: float | np.ndarray, y_mm: float | np.ndarray,
+           reach_mm: float | np.ndarray) -> bool | np.ndarray:
+    """Whether a contact at (X, Y) is on the fabric: within the mat's reach from its centre (the
+    estimator's bound, ``PlaneShape.mat_reach_mm``). A foot is on the fabric however deep it
+    presses; the one test for a contact as located and as placed again under another length
+    (a shadow at the rim inside the reach under a short length can be beyond it under a long one)."""
+    return np.hypot(x_mm, y_mm) <= reach_mm
 
 
 @dataclass(frozen=True, slots=True)

@@ -25,7 +25,7 @@ from estimator.backprojection import (contacts_from_shapes, locate_contacts, pla
 from estimator.camera import CameraModel
 from estimator.contact import Ellipse, PlaneShape
 from estimator.correction import Correction, paper_depth, paper_planar
-from estimator.depth import DepthModel
+from estimator.depth import DepthModel, on_mat
 from estimator.ellipse import image_ellipse
 from estimator.paper import PaperContact, PaperMeasurer
 from estimator.settings import EstimatorSettings
@@ -225,14 +225,15 @@ class DefaultMode:
         n = len(sizes)
         width = shapes.width if shapes.width is not None else np.full(n, np.nan)
         ends = shapes.ends if shapes.ends is not None else np.full((n, 2), np.nan)
-        planes = [PlaneShape(u, v, length, w, axis, (e0, e1)) if ok else None
+        reach = self._mat_reach_mm()
+        planes = [PlaneShape(u, v, length, w, axis, (e0, e1), reach) if ok else None
                   for (u, v), length, w, axis, (e0, e1), ok in zip(
                       shapes.centre.tolist(), shapes.length.tolist(), width.tolist(),
                       shapes.axis_rad.tolist(), ends.tolist(), shapes.ok.tolist(), strict=True)]
         clock.lap("shapes")
         # The contact's effective size for this real size: the pose itself does not change.
         xyz = contacts_from_shapes(shapes, self.pose, self.size.effective(contact_size_mm))
-        xyz[np.hypot(xyz[:, 0], xyz[:, 1]) > self._mat_reach_mm()] = np.nan  # off the mat: no foot
+        xyz[~on_mat(xyz[:, 0], xyz[:, 1], reach)] = np.nan  # off the mat: no foot
         return xyz, planes
 
     def measure(self, frame_bgr: np.ndarray) -> tuple[Measurement, ...]:
