@@ -4,9 +4,8 @@
     .venv/bin/python bench/calibration.py --against-sim-lens config/sim/camera.json,new.json
 
 For each set: the views in which either OpenCV detector finds the board; ``cv2.fisheye.calibrate``
-(flags RECOMPUTE_EXTRINSIC | FIX_SKEW, views it refuses as ill-conditioned dropped one by one,
-as a user would) with ``findChessboardCornersSB`` corners and with classic + ``cornerSubPix``
-corners; then our ``calibrate_camera`` on the same images. Prints views used, RMS, the ratio to
+with ``findChessboardCornersSB`` corners and with classic + ``cornerSubPix`` corners
+(``estimator.calibration.opencv_baseline``, which the tests use too); then our ``calibrate_camera`` on the same images. Prints views used, RMS, the ratio to
 the better OpenCV figure (the issue's target: <= 1.25), max_angle_deg and why, the image circle,
 and for simulated lenses the focal length and centre against the renderer's.
 
@@ -33,7 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from estimator.calibration import board_points, calibrate_camera, corner_candidates  # noqa: E402
+from estimator.calibration import calibrate_camera, opencv_baseline  # noqa: E402
 
 SHARED = ROOT.parent.parent / "shared" / "data" / "real-fisheye"
 if not SHARED.exists():
@@ -118,43 +117,17 @@ def simulated_unseen(work: Path, count: int = 10, seed: int = 7) -> Path:
     return out
 
 
-def cv2_fisheye(views: list[np.ndarray], obj: np.ndarray, size: tuple[int, int]) -> tuple[float, int] | None:
-    """``(rms, views kept)`` of plain cv2.fisheye.calibrate, dropping views it calls ill-conditioned."""
-    import re
-
-    views = list(views)
-    flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW | cv2.fisheye.CALIB_CHECK_COND
-    for _ in range(len(views)):
-        if len(views) < 4:
-            return None
-        try:
-            rms, *_ = cv2.fisheye.calibrate([obj.reshape(1, -1, 3)] * len(views), [v.reshape(1, -1, 2) for v in views],
-                                            size, np.eye(3), np.zeros((4, 1)), flags=flags,
-                                            criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-10))
-            return float(rms), len(views)
-        except cv2.error as exc:
-            m = re.search(r"input array (\d+)", str(exc))
-            if not m:
-                return None
-            del views[int(m.group(1))]
-    return None
-
-
 def run_set(name: str, images: list[np.ndarray], pattern: tuple[int, int], square: float, info: dict | None) -> None:
     h, w = images[0].shape
-    obj = board_points(pattern, square).astype(np.float64)
-    found = [corner_candidates(img, pattern) for img in images]
-    with_board = [i for i, f in enumerate(found) if f]
-    sb = cv2_fisheye([found[i]["sb"] for i in with_board if "sb" in found[i]], obj, (w, h))
-    cl = cv2_fisheye([found[i]["classic"] for i in with_board if "classic" in found[i]], obj, (w, h))
+    base = opencv_baseline(images, pattern, square)
+    sb, cl, best = base.sb, base.classic, base.best
     t0 = time.perf_counter()
     cal = calibrate_camera(images, pattern, square)
     dt = time.perf_counter() - t0
-    best = min([r for r in (sb, cl) if r is not None], key=lambda r: r[0], default=None)
     ratio = f"{cal.rms_px / best[0]:.2f}" if best else "n/a"
     fmt = lambda r: "failed" if r is None else f"{r[0]:.3f} px ({r[1]} views)"  # noqa: E731
     cam = cal.camera
-    print(f"{name} ({w}x{h}, {len(images)} views, board in {len(with_board)} by OpenCV's detectors):")
+    print(f"{name} ({w}x{h}, {len(images)} views, board in {base.views_with_board} by OpenCV's detectors):")
     print(f"  ours:  {cal.rms_px:.3f} px, {len(cal.used)} views used ({len(cal.skipped)} skipped), "
           f"corners to {cal.max_off_axis_deg:.1f} deg, max_angle_deg {cam.max_angle_deg:.1f} ({cal.max_angle_reason}); "
           f"{dt:.0f} s")

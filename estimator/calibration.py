@@ -26,6 +26,7 @@ What it does, and why:
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -158,6 +159,59 @@ def find_corners(gray: np.ndarray, inner_corners: tuple[int, int]) -> np.ndarray
     sector-based one if it finds the board; calibration itself compares both per view)."""
     found = corner_candidates(gray, inner_corners)
     return found.get("sb", found.get("classic"))
+
+
+@dataclass(frozen=True, slots=True)
+class OpenCVBaseline:
+    """Plain ``cv2.fisheye.calibrate`` on the views where a board is found, once per OpenCV
+    detector: the reference the issue's real-lens target is measured against (``bench/calibration.py``
+    and the tests). ``views_with_board``: views where either detector finds the board; ``sb`` /
+    ``classic``: ``(rms_px, views kept)``, or None where OpenCV refuses the set."""
+
+    views_with_board: int
+    sb: tuple[float, int] | None
+    classic: tuple[float, int] | None
+
+    @property
+    def best(self) -> tuple[float, int] | None:
+        """The better of the two (lower RMS), or None when both failed."""
+        return min((r for r in (self.sb, self.classic) if r is not None), key=lambda r: r[0], default=None)
+
+
+def opencv_fisheye_rms(views: Sequence[np.ndarray], obj: np.ndarray, size: tuple[int, int]) -> tuple[float, int] | None:
+    """``(rms, views kept)`` of ``cv2.fisheye.calibrate`` (flags RECOMPUTE_EXTRINSIC | FIX_SKEW |
+    CHECK_COND) on ``views`` of the board points ``obj``, dropping the views it calls
+    ill-conditioned one by one as a user would; None when fewer than 4 remain or it fails
+    without naming a view."""
+    views = list(views)
+    obj = np.asarray(obj, np.float64).reshape(1, -1, 3)
+    flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW | cv2.fisheye.CALIB_CHECK_COND
+    while len(views) >= 4:
+        try:
+            rms, *_ = cv2.fisheye.calibrate([obj] * len(views), [np.asarray(v, np.float64).reshape(1, -1, 2)
+                                                                 for v in views],
+                                            size, np.eye(3), np.zeros((4, 1)), flags=flags,
+                                            criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-10))
+            return float(rms), len(views)
+        except cv2.error as exc:
+            m = re.search(r"input array (\d+)", str(exc))
+            if not m:
+                return None
+            del views[int(m.group(1))]
+    return None
+
+
+def opencv_baseline(images: Sequence[np.ndarray], inner_corners: tuple[int, int], square_mm: float) -> OpenCVBaseline:
+    """:class:`OpenCVBaseline` of ``images`` (grey or BGR, one size): each view's corners by
+    :func:`corner_candidates`, then ``cv2.fisheye.calibrate`` on the ``"sb"`` corners and on the
+    ``"classic"`` (+ ``cornerSubPix``) ones of every view that has them."""
+    pattern = (int(inner_corners[0]), int(inner_corners[1]))
+    grays = [img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) for img in images]
+    h, w = grays[0].shape
+    found = [corner_candidates(g, pattern) for g in grays]
+    obj = board_points(pattern, square_mm)
+    sb, classic = (opencv_fisheye_rms([f[name] for f in found if name in f], obj, (w, h)) for name in ("sb", "classic"))
+    return OpenCVBaseline(sum(1 for f in found if f), sb, classic)
 
 
 def _look_at(direction: np.ndarray) -> np.ndarray:

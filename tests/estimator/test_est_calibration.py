@@ -1,5 +1,6 @@
 import math
 
+import cv2
 import numpy as np
 import pytest
 from est_scenes import CAMERA, board_view
@@ -143,3 +144,28 @@ def test_recovers_known_intrinsics_with_every_view_to_beyond_90_degrees():
     report = cal.to_dict()
     assert report["used"] == list(cal.used) and len(report["detectors"]) == len(cal.used)
     assert report["max_angle_reason"]
+
+
+
+def test_opencv_baseline_calibrates_each_detectors_corners_of_the_views_with_a_board(views):
+    """The reference of the real-lens target (bench/calibration.py and the tests share it)."""
+    from estimator.calibration import opencv_baseline, opencv_fisheye_rms
+
+    # A lens and boards OpenCV's x/z projection takes (within 60 degrees): it recovers them.
+    k = np.array([[300.0, 0, 320], [0, 300.5, 240], [0, 0, 1]])
+    d = np.array([0.02, -0.01, 0.002, -0.0005])
+    obj = board_points((8, 5), 30.0)
+    rng = np.random.default_rng(0)
+    corners = []
+    for a, b in [(0, 0), (0.3, 0), (-0.3, 0.1), (0, 0.35), (0.1, -0.35), (0.4, 0.3), (-0.35, -0.3), (0.2, 0.5)]:
+        rvec = np.array([a, b, 0.1])
+        tvec = -cv2.Rodrigues(rvec)[0] @ obj.mean(axis=0) + np.array([60 * b, -60 * a, 250.0])
+        px, _ = cv2.fisheye.projectPoints(obj.reshape(1, -1, 3), rvec, tvec, k, d)
+        corners.append(px.reshape(-1, 2) + rng.normal(0, 0.05, (len(obj), 2)))
+    rms, kept = opencv_fisheye_rms(corners, obj, (640, 480))
+    assert kept == 8 and 0.03 < rms < 0.07
+    assert opencv_fisheye_rms(corners[:3], obj, (640, 480)) is None  # under 4 views: no calibration
+    # On images: the views where either detector finds a board are counted (a blank one is not).
+    base = opencv_baseline(views[:4] + [np.zeros_like(views[0])], (8, 5), 30.0)
+    assert base.views_with_board == 4
+    assert base.best is None or base.best[0] == min(r[0] for r in (base.sb, base.classic) if r is not None)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from estimator.calibration import board_points, calibrate_camera, corner_candidates
+from estimator.calibration import calibrate_camera, opencv_baseline
 from estimator.camera import rising_limit_deg
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,24 +30,6 @@ def _load(folder: Path):
     return images, tuple(meta["inner_corners"]), float(meta["square_mm"])
 
 
-def _cv2_rms(views, obj, size):
-    """Plain cv2.fisheye.calibrate, dropping views it refuses as ill-conditioned."""
-    views = list(views)
-    flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW | cv2.fisheye.CALIB_CHECK_COND
-    while len(views) >= 4:
-        try:
-            rms, *_ = cv2.fisheye.calibrate([obj.reshape(1, -1, 3)] * len(views), [v.reshape(1, -1, 2) for v in views],
-                                            size, np.eye(3), np.zeros((4, 1)), flags=flags,
-                                            criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-10))
-            return float(rms)
-        except cv2.error as exc:
-            m = re.search(r"input array (\d+)", str(exc))
-            if not m:
-                return None
-            del views[int(m.group(1))]
-    return None
-
-
 @pytest.fixture(scope="module")
 def real_full():
     images, pattern, square = _load(REAL / "urban_fisheye1")
@@ -60,14 +41,9 @@ def real_full():
 @pytest.mark.timeout(1800)  # ~1 min on an idle machine; the 2-core box shared by 8 took 5+
 def test_real_lens_every_view_used_and_as_accurate_as_opencv(real_full):
     images, pattern, square, cal = real_full
-    h, w = images[0].shape
-    found = [corner_candidates(i, pattern) for i in images]
-    with_board = [i for i, f in enumerate(found) if f]
-    assert len(cal.used) >= len(with_board) - 1  # one outlier allowed
-    obj = board_points(pattern, square)
-    baselines = [r for r in (_cv2_rms([f["sb"] for f in found if "sb" in f], obj, (w, h)),
-                             _cv2_rms([f["classic"] for f in found if "classic" in f], obj, (w, h))) if r]
-    assert baselines and cal.rms_px <= 1.25 * min(baselines)
+    base = opencv_baseline(images, pattern, square)
+    assert len(cal.used) >= base.views_with_board - 1  # one outlier allowed
+    assert base.best is not None and cal.rms_px <= 1.25 * base.best[0]
     cam = cal.camera
     # What the README measured with OpenCV: fx ~ 336.9, centre ~ (543.3, 377.6).
     assert cam.fx == pytest.approx(336.9, rel=0.01)
@@ -95,11 +71,8 @@ def test_real_lens_letterboxed_agrees_with_full_size_mapped_to_640x480(real_full
     small = calibrate_camera(small_images, pattern, square)
     assert len(small.used) >= len(images) - 1
     # As accurate as OpenCV at this size too (its classic detector fails here: SB is the baseline).
-    found = [corner_candidates(i, pattern) for i in small_images]
-    obj = board_points(pattern, square)
-    baselines = [r for r in (_cv2_rms([f["sb"] for f in found if "sb" in f], obj, (640, 480)),
-                             _cv2_rms([f["classic"] for f in found if "classic" in f], obj, (640, 480))) if r]
-    assert baselines and small.rms_px <= 1.25 * min(baselines)
+    base = opencv_baseline(small_images, pattern, square)
+    assert base.best is not None and small.rms_px <= 1.25 * base.best[0]
     assert small.camera.max_angle_deg <= rising_limit_deg(small.camera.k1, small.camera.k2, small.camera.k3,
                                                           small.camera.k4)
     box = json.loads((REAL / "urban_fisheye1_640x480" / "letterbox.json").read_text())
