@@ -101,3 +101,104 @@ def foot_mask(gray: np.ndarray, within: np.ndarray | None = None, min_contrast: 
 def contact_mask(foot: np.ndarray, trampoline: np.ndarray) -> np.ndarray:
     """Eq. (3): ``Dst = Mask_foot AND Mask_trampoline``."""
     return cv2.bitwise_and(foot, trampoline)
+
+
+# Morphology with a large elliptic kernel costs OpenCV ~0.25 ms per kernel row on a full frame
+# (the mat region's 41 px band: ~10 ms, a 15 ms frame every mat refresh). A mask made of one run
+# of pixels per row (a filled convex outline) is dilated or eroded exactly by its rows' ends.
+_BIG = 1 << 30
+
+
+def _row_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Each row's first and last set column ``(H,)`` int32 of a mask whose every row has some,
+    or None when a row has none or more than one run."""
+    on = mask != 0
+    first = np.argmax(on, axis=1).astype(np.int32)
+    last = np.int32(mask.shape[1] - 1) - np.argmax(cv2.flip(on.view(np.uint8), 1).view(bool), axis=1).astype(np.int32)
+    count = cv2.reduce(on.view(np.uint8), 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()
+    if not (count.all() and np.array_equal(count, last - first + 1)):
+        return None
+    return first, last
+
+
+def _windows(values: np.ndarray, width: int) -> np.ndarray:
+    """``(width, N - width + 1)`` read-only view whose column i is ``values[i : i + width]``
+    (reduced over axis 0: row against row, fast; sliding_window_view's layout reduces slowly)."""
+    step = values.strides[0]
+    return np.lib.stride_tricks.as_strided(values, (width, values.size - width + 1), (step, step),
+                                           writeable=False)
+
+
+def _ellipse_morphology(mask: np.ndarray, radius: int, dilate: bool) -> np.ndarray:
+    """``cv2.dilate`` or ``cv2.erode`` of a uint8 0/255 ``mask`` with OpenCV's elliptic kernel of
+    size ``2 radius + 1``, the same pixels; by the rows' runs where each row of the mask's
+    bounding box is one run (and, to dilate, consecutive rows touch: then the kernel's rows
+    placed on them join into one run per output row); by OpenCV otherwise."""
+    h, w = mask.shape
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1,) * 2)
+    x, y, bw, bh = cv2.boundingRect(mask)
+    runs = _row_runs(mask[y : y + bh, x : x + bw]) if radius > 0 and bw > 0 else None
+    if runs is not None:
+        # Each of the kernel's rows is one run centred on its anchor (getStructuringElement).
+        half = (np.count_nonzero(k, axis=1) // 2).astype(np.int32)[:, None]
+        first, last = runs[0] + x, runs[1] + x
+        win = 2 * radius + 1
+        if dilate and bool(np.all(first[1:] <= last[:-1] + 1) and np.all(first[:-1] <= last[1:] + 1)):
+            # Output rows y - r .. y + bh - 1 + r: kernel row j on mask row (output row + j - r).
+            pad = np.full(2 * radius, _BIG, np.int32)
+            lo = (_windows(np.concatenate([pad, first, pad]), win) - half).min(axis=0)
+            hi = (_windows(np.concatenate([-pad, last, -pad]), win) + half).max(axis=0)
+            return _paint_runs(lo, hi, y - radius, (h, w))
+        if not dilate:
+            # Beyond the image counts as set (OpenCV's default border for erosion): a run
+            # reaching the image's edge goes on beyond it, and so do rows beyond the image;
+            # an empty row inside the image (beyond the box) sets nothing within reach.
+            first = np.where(first == 0, np.int32(-_BIG), first)
+            last = np.where(last == w - 1, np.int32(_BIG), last)
+            top = np.full(radius, -_BIG if y == 0 else _BIG, np.int32)
+            bottom = np.full(radius, -_BIG if y + bh == h else _BIG, np.int32)
+            lo = (_windows(np.concatenate([top, first, bottom]), win) + half).max(axis=0)
+            hi = (_windows(np.concatenate([-top, last, -bottom]), win) - half).min(axis=0)
+            return _paint_runs(lo, hi, y, (h, w))
+    return cv2.dilate(mask, k) if dilate else cv2.erode(mask, k)
+
+
+def _paint_runs(lo: np.ndarray, hi: np.ndarray, top: int, shape: tuple[int, int]) -> np.ndarray:
+    """A 0/255 mask of ``shape`` whose row ``top + i`` holds the run ``lo[i]..hi[i]`` (clipped
+    to the image; none where ``lo > hi``), the rows not given empty."""
+    h, w = shape
+    out = np.zeros(shape, np.uint8)
+    a, b = max(top, 0), min(top + lo.size, h)
+    if a >= b:
+        return out
+    lo = np.maximum(lo[a - top : b - top], 0)
+    hi = np.minimum(hi[a - top : b - top], w - 1)
+    empty = lo > hi
+    if empty.all():
+        return out
+    x0, x1 = int(lo[~empty].min()), int(hi[~empty].max()) + 1
+    width = x1 - x0
+    lo = np.where(empty, width, lo - x0)  # an empty row: a run of none at its end
+    hi = np.where(empty, width - 1, hi - x0)
+    # Run-length decoding: zeros up to each run, the run, zeros to the row's end.
+    counts = np.empty(2 * lo.size + 1, np.int64)
+    counts[0] = lo[0]
+    counts[1:-1:2] = hi - lo + 1
+    counts[2:-1:2] = width - 1 - hi[:-1] + lo[1:]
+    counts[-1] = width - 1 - hi[-1]
+    values = np.zeros(counts.size, np.uint8)
+    values[1::2] = 255
+    out[a:b, x0:x1] = np.repeat(values, counts).reshape(b - a, width)
+    return out
+
+
+def dilate_ellipse(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 r + 1,) * 2))``, the
+    same pixels, fast for a filled convex outline."""
+    return _ellipse_morphology(mask, radius, dilate=True)
+
+
+def erode_ellipse(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``cv2.erode`` with the same kernel (beyond the image counts as set, as in OpenCV), the
+    same pixels, fast for a filled convex outline."""
+    return _ellipse_morphology(mask, radius, dilate=False)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from estimator.masks import bgr_to_yuv, trampoline_mask
+from estimator.masks import bgr_to_yuv, dilate_ellipse, erode_ellipse, trampoline_mask
 from estimator.settings import ShadowParams
 
 
@@ -75,27 +75,20 @@ def find_mat_region(frame_bgr: np.ndarray, rim_margin_px: int = 4,
     if not contours:
         return MatRegion((0, 0, 0, 0), np.zeros((0, 0), np.uint8))
     hull = cv2.convexHull(max(contours, key=cv2.contourArea))
-    full = np.zeros(mask.shape, np.uint8)
-    cv2.drawContours(full, [hull], -1, 255, thickness=cv2.FILLED)
-    hull_mask = full.copy() if rim_margin_px > 0 else full
-    if rim_margin_px > 0:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rim_margin_px + 1,) * 2)
-        full = cv2.erode(full, k)
+    hull_mask = np.zeros(mask.shape, np.uint8)
+    cv2.drawContours(hull_mask, [hull], -1, 255, thickness=cv2.FILLED)
+    # The filled hull has one run per row: its morphology by rows (estimator.masks), the same
+    # pixels as OpenCV's in ~1/10 of the time (the band's 41 px kernel: ~10 ms per region).
+    full = erode_ellipse(hull_mask, rim_margin_px) if rim_margin_px > 0 else hull_mask
     if within is not None:
         full = cv2.bitwise_and(full, within)
     x, y, w, h = cv2.boundingRect(full)
     if w == 0 or h == 0:
         return MatRegion((0, 0, 0, 0), np.zeros((0, 0), np.uint8))
     band_px = int(math.ceil(BEYOND_RIM_SHARE * math.sqrt(cv2.countNonZero(full) / math.pi)))
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band_px + 1,) * 2)
-    reach = cv2.dilate(hull_mask, k)
+    reach = dilate_ellipse(hull_mask, band_px)
     if within is not None:
         reach = cv2.bitwise_and(reach, within)
-    # 2 beyond the hull by more than the rim margin, 1 in the rim margin either side of it
-    # (pixels mixing mat, hem and springs: fabric there only next to fabric further out).
-    margin = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * max(rim_margin_px, 1) + 1,) * 2)
-    beyond = np.where(cv2.dilate(hull_mask, margin) > 0, np.uint8(1), np.uint8(2))
-    beyond[(reach == 0) | (full > 0)] = 0
     # The box grows by multiples of 8 px, so the shadow finder's subsampled grid (every 1st, 2nd,
     # 4th or 8th pixel) samples the same pixels as in the resting mat's own box.
     rx, ry, rw, rh = cv2.boundingRect(reach)
@@ -104,8 +97,12 @@ def find_mat_region(frame_bgr: np.ndarray, rim_margin_px: int = 4,
     top = min(8 * math.ceil(max(y - ry, 0) / 8), 8 * (y // 8))
     x0, y0 = x - left, y - top
     x1, y1 = min(max(x + w, rx + rw), fw), min(max(y + h, ry + rh), fh)
-    return MatRegion((x0, y0, x1, y1), np.ascontiguousarray(full[y0:y1, x0:x1]),
-                     np.ascontiguousarray(beyond[y0:y1, x0:x1]))
+    # 2 beyond the hull by more than the rim margin, 1 in the rim margin either side of it
+    # (pixels mixing mat, hem and springs: fabric there only next to fabric further out).
+    in_margin = dilate_ellipse(hull_mask, max(rim_margin_px, 1))[y0:y1, x0:x1]
+    beyond = np.where(in_margin > 0, np.uint8(1), np.uint8(2))
+    beyond[(reach[y0:y1, x0:x1] == 0) | (full[y0:y1, x0:x1] > 0)] = 0
+    return MatRegion((x0, y0, x1, y1), np.ascontiguousarray(full[y0:y1, x0:x1]), beyond)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,101 @@
+"""The default mode's contacts, recorded, to check that a change meant to be faster changes none.
+
+    .venv/bin/python bench/estimator_probe.py record OUT.npz [--video DIR/session.avi --camera C
+        --correction K] [--frames 330] [--distinct 60]
+    .venv/bin/python bench/estimator_probe.py compare BEFORE.npz AFTER.npz
+
+Without ``--video`` the frames are bench/estimator.py's (the simulator's robot jig at random
+positions, its nominal lens and correction), cycled through one estimator as the bench does (so
+the mat region's refreshes are in it); with ``--video`` every frame of a session video in order
+(e.g. ``trampoline simulate session``), under the given camera and correction files.
+``compare`` prints the largest change of a contact's X, Y, Z and the frames whose number of
+contacts differs, and exits 1 unless there are none and positions moved <= ``--tolerance-mm``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from estimator.correction import Correction  # noqa: E402
+from estimator.pipeline import Estimator  # noqa: E402
+
+
+def _record(args: argparse.Namespace) -> int:
+    if args.video:
+        from formats.camera_file import load_camera
+        from formats.correction_file import load_correction
+
+        est = Estimator(load_camera(args.camera), load_correction(args.correction))
+        cap = cv2.VideoCapture(str(args.video))
+        frames_iter = []
+        try:
+            while len(frames_iter) < args.frames:
+                ok, frame = cap.read()
+                if not ok:
+                    break
+                frames_iter.append(frame)
+        finally:
+            cap.release()
+        sequence = frames_iter
+    else:
+        from bench.estimator import simulated_frames
+
+        distinct, camera, distance = simulated_frames(args.distinct, args.seed)
+        est = Estimator(camera, Correction.nominal("default", distance, 100.0))
+        sequence = [distinct[i % len(distinct)] for i in range(args.frames)]
+    rows, counts = [], []
+    for i, frame in enumerate(sequence):
+        contacts = est.process(frame).contacts
+        counts.append(len(contacts))
+        rows.extend((i, c.x_mm, c.y_mm, c.z_mm, c.area_px) for c in contacts)
+    np.savez(args.out, counts=np.array(counts), contacts=np.array(rows, np.float64).reshape(-1, 5))
+    print(f"{args.out}: {len(counts)} frames, {len(rows)} contacts")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    a, b = np.load(args.before), np.load(args.after)
+    ca, cb = a["counts"], b["counts"]
+    if ca.shape != cb.shape:
+        print(f"frames differ: {ca.size} vs {cb.size}")
+        return 1
+    differ = np.flatnonzero(ca != cb)
+    worst = 0.0
+    if differ.size == 0:
+        pa, pb = a["contacts"][:, 1:4], b["contacts"][:, 1:4]
+        worst = float(np.max(np.abs(pa - pb))) if pa.size else 0.0
+    print(f"{ca.size} frames, {int(ca.sum())} contacts before, {int(cb.sum())} after; "
+          f"frames whose count differs: {differ.size} {differ[:20].tolist()}; "
+          f"max |dX|,|dY|,|dZ| {worst:.6f} mm")
+    return 0 if differ.size == 0 and worst <= args.tolerance_mm else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    rec = sub.add_parser("record")
+    rec.add_argument("out", type=Path)
+    rec.add_argument("--video", type=Path)
+    rec.add_argument("--camera", type=Path, default=Path("config/sim/camera.json"))
+    rec.add_argument("--correction", type=Path, default=Path("config/sim/correction.json"))
+    rec.add_argument("--frames", type=int, default=330)
+    rec.add_argument("--distinct", type=int, default=60)
+    rec.add_argument("--seed", type=int, default=0)
+    cmp_ = sub.add_parser("compare")
+    cmp_.add_argument("before", type=Path)
+    cmp_.add_argument("after", type=Path)
+    cmp_.add_argument("--tolerance-mm", type=float, default=0.01)
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(1)
+    return _record(args) if args.command == "record" else _compare(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
