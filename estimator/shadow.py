@@ -173,7 +173,12 @@ class ShadowFinder:
         # The resting mat's outermost two grid steps: fabric beyond the outline shows only where
         # a deep press is, and its shadow reaches there first (the frame's check is this band).
         self._rim_small = None
+        self._rest_on = self._rest_small > 0
+        self._rest_index = np.flatnonzero(self._rest_on)
         if self._beyond_small is not None:
+            self._beyond_any = self._beyond_small > 0
+            self._beyond_far = self._beyond_small == 2
+            self._beyond_margin = self._beyond_small == 1
             edge = cv2.dilate((self._beyond_small > 0).view(np.uint8), np.ones((3, 3), np.uint8), iterations=2)
             self._rim_small = np.where(edge > 0, self._rest_small, np.uint8(0))
         m = 2 * (2 * max(p.rim_margin_px, 1) // d + 1) + 1
@@ -279,25 +284,32 @@ class ShadowFinder:
         x0, y0, x1, y1 = self.region.box
         np.copyto(self._green_small, frame_bgr[y0:y1:d, x0:x1:d, 1])
         fabric = self._small > self._green_small.astype(np.float32) * np.float32(FABRIC_RED_OVER_GREEN)
-        beyond = self._beyond_small
-        lit_out = fabric & (beyond == 2) & (self._small >= self._thr_small)
-        dark = fabric & (beyond > 0) & (self._small < self._thr_small)
-        grow = np.zeros(dark.shape, bool)
-        if dark.any() and self._cand_small.any():
-            joined = (dark | (self._cand_small > 0)).view(np.uint8)
-            n, labels = cv2.connectedComponents(joined, connectivity=8)
+        below = self._small < self._thr_small
+        lit_out = fabric & self._beyond_far & ~below
+        dark = fabric & self._beyond_any & below
+        grow = None
+        cand = self._cand_small > 0
+        # Components joined to a seed by a table over their labels (np.isin sorts: ~10x slower).
+        if dark.any() and cand.any():
+            n, labels = cv2.connectedComponents((dark | cand).view(np.uint8), connectivity=8)
             if n > 1:
-                seeds = np.unique(labels[(self._cand_small > 0) & (labels > 0)])
-                grow |= dark & np.isin(labels, seeds)
+                seeded = np.zeros(n, bool)
+                seeded[labels[cand]] = True
+                seeded[0] = False
+                grow = dark & seeded[labels]
         if lit_out.any():
             near = cv2.dilate(lit_out.view(np.uint8), self._margin_kernel) > 0
-            lit = lit_out | (fabric & near & (beyond == 1))
-            n, labels = cv2.connectedComponents((lit | (self._rest_small > 0)).view(np.uint8), connectivity=8)
-            keep = np.unique(labels[self._rest_small > 0])
-            grow |= lit & np.isin(labels, keep[keep > 0])
-        if not grow.any():
+            lit = lit_out | (fabric & near & self._beyond_margin)
+            n, labels = cv2.connectedComponents((lit | self._rest_on).view(np.uint8), connectivity=8)
+            kept = np.zeros(n, bool)
+            kept[labels.take(self._rest_index)] = True
+            kept[0] = False
+            joined = lit & kept[labels]
+            grow = joined if grow is None else grow | joined
+        if grow is None or not grow.any():
             return False
-        np.copyto(self._small_mask, np.where(grow, np.uint8(255), self._rest_small))
+        np.copyto(self._small_mask, self._rest_small)
+        self._small_mask[grow] = 255
         cv2.bitwise_not(self._small_mask, dst=self._outside_small)
         self._grown = True
         return True
