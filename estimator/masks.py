@@ -37,29 +37,36 @@ def trampoline_mask(v: np.ndarray, rim_margin_px: int = 4) -> np.ndarray:
     An image without a distinctly red region, or whose red outline holds mostly pixels that
     are not red (noise), gives an all-zero mask.
     """
-    hist = cv2.calcHist([v], [0], None, [256], [0, 256]).ravel()
-    mask = np.zeros(v.shape, np.uint8)
-    if np.count_nonzero(hist) < 2:
-        return mask
-    t = otsu_threshold(hist)
-    lo, hi = class_means(hist, t)
-    if hi - lo < MIN_MAT_V_CONTRAST:
-        return mask
-    binary = cv2.compare(v, t, cv2.CMP_GT)
-    contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not contours:
-        return mask
-    largest = max(contours, key=cv2.contourArea)
-    if cv2.contourArea(largest) < MIN_MAT_FRACTION * v.size:
-        return mask
-    cv2.drawContours(mask, [largest], -1, 255, thickness=cv2.FILLED)
-    if cv2.countNonZero(cv2.bitwise_and(binary, mask)) < MIN_MAT_SOLIDITY * cv2.countNonZero(mask):
-        mask[:] = 0
-        return mask
+    mask, _ = trampoline_outline(v)
     if rim_margin_px > 0:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rim_margin_px + 1,) * 2)
         mask = cv2.erode(mask, k)
     return mask
+
+
+def trampoline_outline(v: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`trampoline_mask` without a rim margin, and the outer contour it is filled from
+    (None when the mask is empty): the mat region's hull is taken from it."""
+    hist = cv2.calcHist([v], [0], None, [256], [0, 256]).ravel()
+    mask = np.zeros(v.shape, np.uint8)
+    if np.count_nonzero(hist) < 2:
+        return mask, None
+    t = otsu_threshold(hist)
+    lo, hi = class_means(hist, t)
+    if hi - lo < MIN_MAT_V_CONTRAST:
+        return mask, None
+    binary = cv2.compare(v, t, cv2.CMP_GT)
+    contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return mask, None
+    largest = max(contours, key=cv2.contourArea)
+    if cv2.contourArea(largest) < MIN_MAT_FRACTION * v.size:
+        return mask, None
+    cv2.drawContours(mask, [largest], -1, 255, thickness=cv2.FILLED)
+    if cv2.countNonZero(cv2.bitwise_and(binary, mask)) < MIN_MAT_SOLIDITY * cv2.countNonZero(mask):
+        mask[:] = 0
+        return mask, None
+    return mask, largest
 
 
 def gray_adjusted(yuv: np.ndarray) -> np.ndarray:
@@ -129,19 +136,31 @@ def _windows(values: np.ndarray, width: int) -> np.ndarray:
                                            writeable=False)
 
 
-def _ellipse_morphology(mask: np.ndarray, radius: int, dilate: bool) -> np.ndarray:
+MaskRuns = tuple[int, int, np.ndarray, np.ndarray]  # box's left, top; each row's first, last
+
+
+def mask_runs(mask: np.ndarray) -> MaskRuns | None:
+    """The runs of a mask whose bounding box has one run per row (a filled convex outline), for
+    :func:`ellipse_morphology`; None for any other mask."""
+    x, y, bw, bh = cv2.boundingRect(mask)
+    runs = _row_runs(mask[y : y + bh, x : x + bw]) if bw > 0 else None
+    return None if runs is None else (x, y, runs[0] + np.int32(x), runs[1] + np.int32(x))
+
+
+def ellipse_morphology(mask: np.ndarray, radius: int, dilate: bool,
+                       runs: MaskRuns | None) -> np.ndarray:
     """``cv2.dilate`` or ``cv2.erode`` of a uint8 0/255 ``mask`` with OpenCV's elliptic kernel of
-    size ``2 radius + 1``, the same pixels; by the rows' runs where each row of the mask's
-    bounding box is one run (and, to dilate, consecutive rows touch: then the kernel's rows
-    placed on them join into one run per output row); by OpenCV otherwise."""
+    size ``2 radius + 1``, the same pixels; by the rows' ``runs`` (:func:`mask_runs` of the
+    mask, computed once for several calls) when given (and, to dilate, when consecutive rows
+    touch: then the kernel's rows placed on them join into one run per output row); by OpenCV
+    otherwise."""
     h, w = mask.shape
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1,) * 2)
-    x, y, bw, bh = cv2.boundingRect(mask)
-    runs = _row_runs(mask[y : y + bh, x : x + bw]) if radius > 0 and bw > 0 else None
-    if runs is not None:
+    if runs is not None and radius > 0:
+        _, y, first, last = runs
+        bh = first.size
         # Each of the kernel's rows is one run centred on its anchor (getStructuringElement).
         half = (np.count_nonzero(k, axis=1) // 2).astype(np.int32)[:, None]
-        first, last = runs[0] + x, runs[1] + x
         win = 2 * radius + 1
         if dilate and bool(np.all(first[1:] <= last[:-1] + 1) and np.all(first[:-1] <= last[1:] + 1)):
             # Output rows y - r .. y + bh - 1 + r: kernel row j on mask row (output row + j - r).
@@ -195,10 +214,10 @@ def _paint_runs(lo: np.ndarray, hi: np.ndarray, top: int, shape: tuple[int, int]
 def dilate_ellipse(mask: np.ndarray, radius: int) -> np.ndarray:
     """``cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 r + 1,) * 2))``, the
     same pixels, fast for a filled convex outline."""
-    return _ellipse_morphology(mask, radius, dilate=True)
+    return ellipse_morphology(mask, radius, True, mask_runs(mask))
 
 
 def erode_ellipse(mask: np.ndarray, radius: int) -> np.ndarray:
     """``cv2.erode`` with the same kernel (beyond the image counts as set, as in OpenCV), the
     same pixels, fast for a filled convex outline."""
-    return _ellipse_morphology(mask, radius, dilate=False)
+    return ellipse_morphology(mask, radius, False, mask_runs(mask))

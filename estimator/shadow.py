@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from estimator.masks import bgr_to_yuv, dilate_ellipse, erode_ellipse, trampoline_mask
+from estimator.masks import bgr_to_yuv, ellipse_morphology, mask_runs, trampoline_outline
 from estimator.settings import ShadowParams
 
 
@@ -70,23 +70,24 @@ def find_mat_region(frame_bgr: np.ndarray, rim_margin_px: int = 4,
     ``within`` a ``(H, W)`` uint8 mask if given (the camera's valid field: beyond it there is
     no ray to measure with). An empty region when no red mat is in view."""
     v = bgr_to_yuv(frame_bgr)[:, :, 2].copy()
-    mask = trampoline_mask(v, rim_margin_px=0)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not contours:
+    # The hull of the contour the mask is filled from: the same as of the filled mask's own.
+    mask, outline = trampoline_outline(v)
+    if outline is None:
         return MatRegion((0, 0, 0, 0), np.zeros((0, 0), np.uint8))
-    hull = cv2.convexHull(max(contours, key=cv2.contourArea))
+    hull = cv2.convexHull(outline)
     hull_mask = np.zeros(mask.shape, np.uint8)
     cv2.drawContours(hull_mask, [hull], -1, 255, thickness=cv2.FILLED)
     # The filled hull has one run per row: its morphology by rows (estimator.masks), the same
     # pixels as OpenCV's in ~1/10 of the time (the band's 41 px kernel: ~10 ms per region).
-    full = erode_ellipse(hull_mask, rim_margin_px) if rim_margin_px > 0 else hull_mask
+    runs = mask_runs(hull_mask)
+    full = ellipse_morphology(hull_mask, rim_margin_px, False, runs) if rim_margin_px > 0 else hull_mask
     if within is not None:
         full = cv2.bitwise_and(full, within)
     x, y, w, h = cv2.boundingRect(full)
     if w == 0 or h == 0:
         return MatRegion((0, 0, 0, 0), np.zeros((0, 0), np.uint8))
     band_px = int(math.ceil(BEYOND_RIM_SHARE * math.sqrt(cv2.countNonZero(full) / math.pi)))
-    reach = dilate_ellipse(hull_mask, band_px)
+    reach = ellipse_morphology(hull_mask, band_px, True, runs)
     if within is not None:
         reach = cv2.bitwise_and(reach, within)
     # The box grows by multiples of 8 px, so the shadow finder's subsampled grid (every 1st, 2nd,
@@ -99,7 +100,7 @@ def find_mat_region(frame_bgr: np.ndarray, rim_margin_px: int = 4,
     x1, y1 = min(max(x + w, rx + rw), fw), min(max(y + h, ry + rh), fh)
     # 2 beyond the hull by more than the rim margin, 1 in the rim margin either side of it
     # (pixels mixing mat, hem and springs: fabric there only next to fabric further out).
-    in_margin = dilate_ellipse(hull_mask, max(rim_margin_px, 1))[y0:y1, x0:x1]
+    in_margin = ellipse_morphology(hull_mask, max(rim_margin_px, 1), True, runs)[y0:y1, x0:x1]
     beyond = np.where(in_margin > 0, np.uint8(1), np.uint8(2))
     beyond[(reach[y0:y1, x0:x1] == 0) | (full[y0:y1, x0:x1] > 0)] = 0
     return MatRegion((x0, y0, x1, y1), np.ascontiguousarray(full[y0:y1, x0:x1]), beyond)
