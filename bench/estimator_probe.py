@@ -1,21 +1,22 @@
 """The default mode's contacts, recorded, to check that a change meant to be faster changes none.
 
     .venv/bin/python bench/estimator_probe.py record OUT.npz [--video DIR/session.avi --camera C
-        --correction K] [--frames 330] [--distinct 60]
+        --correction K] [--frames 330] [--distinct 60] [--refresh 300]
     .venv/bin/python bench/estimator_probe.py compare BEFORE.npz AFTER.npz
 
 Without ``--video`` the frames are bench/estimator.py's (the simulator's robot jig at random
 positions, its nominal lens and correction), cycled through one estimator as the bench does (so
 the mat region's refreshes are in it); with ``--video`` every frame of a session video in order
 (e.g. ``trampoline simulate session``), under the given camera and correction files.
-``compare`` prints the largest change of a contact's X, Y, Z and the frames whose number of
-contacts differs, and exits 1 unless there are none and positions moved <= ``--tolerance-mm``.
+``compare`` prints the largest change of a contact's X, Y, Z (each frame's contacts paired in
+the order that moves them least) and the frames whose number of contacts differs, and exits 1 unless there are none and positions moved <= ``--tolerance-mm``.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from itertools import permutations
 from pathlib import Path
 
 import cv2
@@ -24,15 +25,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimator.correction import Correction  # noqa: E402
-from estimator.pipeline import Estimator  # noqa: E402
+from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
 
 
 def _record(args: argparse.Namespace) -> int:
+    settings = EstimatorSettings(mat_refresh_frames=args.refresh)
     if args.video:
         from formats.camera_file import load_camera
         from formats.correction_file import load_correction
 
-        est = Estimator(load_camera(args.camera), load_correction(args.correction))
+        est = Estimator(load_camera(args.camera), load_correction(args.correction), settings)
         cap = cv2.VideoCapture(str(args.video))
         frames_iter = []
         try:
@@ -48,7 +50,7 @@ def _record(args: argparse.Namespace) -> int:
         from bench.estimator import simulated_frames
 
         distinct, camera, distance = simulated_frames(args.distinct, args.seed)
-        est = Estimator(camera, Correction.nominal("default", distance, 100.0))
+        est = Estimator(camera, Correction.nominal("default", distance, 100.0), settings)
         sequence = [distinct[i % len(distinct)] for i in range(args.frames)]
     rows, counts = [], []
     for i, frame in enumerate(sequence):
@@ -67,13 +69,23 @@ def _compare(args: argparse.Namespace) -> int:
         print(f"frames differ: {ca.size} vs {cb.size}")
         return 1
     differ = np.flatnonzero(ca != cb)
-    worst = 0.0
-    if differ.size == 0:
-        pa, pb = a["contacts"][:, 1:4], b["contacts"][:, 1:4]
-        worst = float(np.max(np.abs(pa - pb))) if pa.size else 0.0
+    worst, order = 0.0, 0
+    if differ.size == 0 and ca.sum():
+        # Contacts come largest first: two of nearly the same area may swap, so each frame's
+        # contacts are paired in the order that moves them least.
+        pa, pb = a["contacts"], b["contacts"]
+        start = 0
+        for n in ca.tolist():
+            if n:
+                xa, xb = pa[start : start + n, 1:4], pb[start : start + n, 1:4]
+                moves = [float(np.max(np.abs(xa - xb[list(perm)]))) for perm in permutations(range(n))]
+                best = int(np.argmin(moves))
+                order += best != 0
+                worst = max(worst, moves[best])
+            start += n
     print(f"{ca.size} frames, {int(ca.sum())} contacts before, {int(cb.sum())} after; "
           f"frames whose count differs: {differ.size} {differ[:20].tolist()}; "
-          f"max |dX|,|dY|,|dZ| {worst:.6f} mm")
+          f"max |dX|,|dY|,|dZ| {worst:.6f} mm (frames whose contacts swapped order: {order})")
     return 0 if differ.size == 0 and worst <= args.tolerance_mm else 1
 
 
@@ -88,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--frames", type=int, default=330)
     rec.add_argument("--distinct", type=int, default=60)
     rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--refresh", type=int, default=EstimatorSettings().mat_refresh_frames,
+                     help="mat_refresh_frames (fewer: more of the mat region's refreshes checked)")
     cmp_ = sub.add_parser("compare")
     cmp_.add_argument("before", type=Path)
     cmp_.add_argument("after", type=Path)

@@ -29,7 +29,7 @@ from estimator.depth import DepthModel, on_mat
 from estimator.ellipse import image_ellipse
 from estimator.paper import PaperContact, PaperMeasurer
 from estimator.settings import EstimatorSettings
-from estimator.shadow import MatRegion, Shadow, ShadowFinder, find_mat_region
+from estimator.shadow import Blobs, MatRegion, Shadow, ShadowFinder, find_mat_region
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,6 +123,12 @@ class Mode(Protocol):
 MAT_REACH_FACTOR = 1.1
 
 
+# A mat region's refresh due while a shadow touches the rim waits for a frame without, at most
+# this many frames (half a second at 90 fps: a press's contact lasts ~0.2-0.4 s); then it is found
+# on every frame until one is kept, as without the wait.
+REFRESH_WAIT_FRAMES = 45
+
+
 class DefaultMode:
     """Calibrated back-projection: shadows relative to the lit mat, outlines onto the mat plane."""
 
@@ -139,7 +145,7 @@ class DefaultMode:
         self._region: MatRegion | None = None
         self._finder: ShadowFinder | None = None
         self._frames_since_region = 0
-        self._previous: tuple[MatRegion | None, ShadowFinder | None] | None = None
+        self._previous: tuple[MatRegion | None, ShadowFinder | None, Blobs | None] | None = None
         self._reach: tuple[MatRegion, float] | None = None
         # The camera's valid field, when it does not cover the whole frame (a narrower lens, or
         # a calibration that reached only so far): the mat region stops at its edge.
@@ -154,36 +160,49 @@ class DefaultMode:
         same_pose = correction.mat_pose().rotvec == self.pose.rotvec
         return DefaultMode(self.camera, correction, settings, plane=self.plane if same_pose else None)
 
-    def _shadow_finder(self, frame: np.ndarray) -> ShadowFinder | None:
+    def _shadow_finder(self, frame: np.ndarray) -> tuple[ShadowFinder | None, Blobs | None]:
+        """This frame's finder, and its blobs when they were needed to choose it."""
         self._previous = None
-        if self._finder is None or self._frames_since_region >= self.settings.mat_refresh_frames:
+        blobs = None
+        late = self._frames_since_region - self.settings.mat_refresh_frames
+        due = self._finder is None or late >= 0
+        if due and self._finder is not None and late < REFRESH_WAIT_FRAMES:
+            # A region found while a press reaches the rim is not kept (detect): while the
+            # current region sees a shadow at its rim the new one would hold the press too, so
+            # the refresh (~3-5 ms here; else one on every such frame, and a press lasts tens)
+            # waits for a frame without, for a while (a bumped camera's region may see one on
+            # every frame).
+            blobs = self._finder.blobs(frame)
+            due = not self._finder.rim_shadow
+        if due:
             region = find_mat_region(frame, self.settings.shadow.rim_margin_px, self._field)
             self._frames_since_region = 0
             if region.empty:
-                self._finder = None
+                self._finder, blobs = None, None
             elif self._region is None or region.box != self._region.box or not np.array_equal(
                     region.mask, self._region.mask):
-                self._previous = (self._region, self._finder)
+                self._previous = (self._region, self._finder, blobs)
                 self._region = region
-                self._finder = ShadowFinder(region, self.settings.shadow)
+                self._finder, blobs = ShadowFinder(region, self.settings.shadow), None
         self._frames_since_region += 1
-        return self._finder
+        return self._finder, blobs
 
     def detect(self, frame_bgr: np.ndarray, clock: StageClock | _NoClock = NO_CLOCK) -> list[Shadow]:
-        finder = self._shadow_finder(frame_bgr)
+        finder, blobs = self._shadow_finder(frame_bgr)
         clock.lap("region")
-        blobs = finder.blobs(frame_bgr) if finder is not None else None
+        if finder is not None and blobs is None:
+            blobs = finder.blobs(frame_bgr)
         if finder is not None and self._previous is not None and finder.rim_shadow:
             # A region found while a press reaches the rim holds the fabric it pulls beyond the
             # resting outline (kept for mat_refresh_frames, the frame and bungees there would be
             # contacts once the mat is back at rest): keep the previous region, if any, and find
             # it again on the next frame, until one has no shadow at the rim.
-            old_region, old_finder = self._previous
+            old_region, old_finder, old_blobs = self._previous
             self._frames_since_region = self.settings.mat_refresh_frames
             if old_finder is not None:
                 self._region, self._finder = old_region, old_finder
                 finder = old_finder
-                blobs = finder.blobs(frame_bgr)
+                blobs = old_blobs if old_blobs is not None else finder.blobs(frame_bgr)
         clock.lap("blobs")
         shadows = finder.edges(frame_bgr, blobs) if finder is not None and blobs is not None else []
         clock.lap("edges")

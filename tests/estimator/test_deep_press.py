@@ -79,3 +79,31 @@ def test_a_region_found_during_a_deep_press_at_the_rim_is_not_kept(setup):
     assert len(est.process(deep, 280.0).contacts) == 2  # the third frame: the region is found again
     for frame in empty[2:]:
         assert est.process(frame).contacts == ()
+
+
+def test_a_refresh_due_during_a_press_at_the_rim_waits_for_a_frame_without(setup, monkeypatch):
+    """Found on every frame of a press at the rim (each such region is not kept), the mat region
+    cost ~15 ms a frame (the estimator bench's p99): the refresh waits for a frame whose shadow
+    does not reach the rim, at most REFRESH_WAIT_FRAMES (a bumped camera's region may see one on
+    every frame), and the contacts are the same."""
+    import estimator.modes as modes
+
+    renderer, est = setup
+    rng = np.random.default_rng(1)
+    empty = renderer.render(View(), 1.0, rng)
+    deep = renderer.render(View((Load(150.0, -20.0, 150.0, Sole("foot", 280.0, 105.0, 0.3)),)), 1.0, rng)
+    finds = []
+    real = modes.find_mat_region
+    monkeypatch.setattr(modes, "find_mat_region", lambda *a, **k: finds.append(1) or real(*a, **k))
+    est = est.replace_settings(mat_refresh_frames=3)
+    assert est.process(empty).contacts == () and len(finds) == 1
+    pressed = [est.process(deep, 280.0).contacts for _ in range(10)]
+    assert len(finds) == 1 and all(len(c) == 1 for c in pressed)  # due from the 4th frame: waits
+    assert est.process(empty).contacts == () and len(finds) == 2
+    # A rim shadow on every frame: the wait ends and the region is found (this press leaves the
+    # resting outline as it was: that region is kept).
+    for _ in range(2 + modes.REFRESH_WAIT_FRAMES):  # 2 frames before it is due, then the wait
+        assert len(est.process(deep, 280.0).contacts) == 1
+        assert len(finds) == 2
+    assert len(est.process(deep, 280.0).contacts) == 1 and len(finds) == 3
+    assert est.process(empty).contacts == ()
