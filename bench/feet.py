@@ -39,6 +39,7 @@ sys.path.insert(0, str(ROOT))
 
 from analytics import AnalyticsSettings, JumpAnalyzer  # noqa: E402
 from estimator.contact import Contact  # noqa: E402
+from estimator.depth import on_mat  # noqa: E402
 from estimator.fitting import fit_correction  # noqa: E402
 from estimator.pipeline import Estimator  # noqa: E402
 from simulator.jig import RobotJig  # noqa: E402
@@ -138,13 +139,16 @@ def record(spec: SessionSpec, duration_s: float, estimators: dict, frames_dir: P
 
 
 def replace_contacts(contacts: tuple[Contact, ...], depth, length_mm: float) -> tuple[Contact, ...]:
+    """The contacts as the estimator gives them with ``length_mm`` (today's method): placed under
+    that length, and left out beyond the mat's reach, as the estimator itself does."""
     out = []
     for c in contacts:
         if c.plane is None:
             out.append(c)
             continue
         x, y, z = depth.locate(c.plane, length_mm)
-        out.append(replace(c, x_mm=x, y_mm=y, z_mm=max(z, 0.0)))
+        if on_mat(x, y, c.plane.mat_reach_mm):
+            out.append(replace(c, x_mm=x, y_mm=y, z_mm=max(z, 0.0)))
     return tuple(out)
 
 

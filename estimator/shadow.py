@@ -130,6 +130,9 @@ def ray_offsets(downscale: int) -> tuple[np.ndarray, int]:
     return np.concatenate([edge, edge[-1] + np.array([3, 5, 7], np.float32)]), edge.size
 
 
+# Rays go from a blob's centre unless that is more than 60 degrees off the outline's normal.
+_RADIAL_MIN_COS = 0.5
+_MIN_TURN_AREA = 24.0  # grid px inside the coarse contour (~400 px): smaller blobs stay radial
 _MAX_OUTLINE_POINTS = 96  # per blob: enough for a sub-pixel ellipse; more only costs time
 _MIN_LIT_SAMPLES = 8
 
@@ -177,7 +180,6 @@ class ShadowFinder:
         self._rest_on = self._rest_small > 0
         self._rest_index = np.flatnonzero(self._rest_on)
         if self._beyond_small is not None:
-            self._beyond_any = self._beyond_small > 0
             self._beyond_far = self._beyond_small == 2
             self._beyond_margin = self._beyond_small == 1
             edge = cv2.dilate((self._beyond_small > 0).view(np.uint8), np.ones((3, 3), np.uint8), iterations=2)
@@ -287,7 +289,12 @@ class ShadowFinder:
         fabric = self._small > self._green_small.astype(np.float32) * np.float32(FABRIC_RED_OVER_GREEN)
         below = self._small < self._thr_small
         lit_out = fabric & self._beyond_far & ~below
-        dark = fabric & self._beyond_any & below
+        # The rim margin's own pixels (mat mixed with the dark hem) are red and darker all along
+        # the rim, down to about half the contact level: a shadow there only if darker still
+        # (a sole lets through 0.1-0.2 of the light), else the margin, joined to a sole at the
+        # rim, grew a spur along the rim into the blob.
+        dark = fabric & ((self._beyond_far & below)
+                         | (self._beyond_margin & (self._small < self._thr_small // 2)))
         grow = None
         cand = self._cand_small > 0
         # Components joined to a seed by a table over their labels (np.isin sorts: ~10x slower).
@@ -358,8 +365,7 @@ class ShadowFinder:
             # fabric there still in the shadow, the shadow ends at the mat's own silhouette.
             beyond = cv2.remap(self.region.beyond, rx, ry, cv2.INTER_NEAREST,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=0) > 0
-            fabric = beyond & (red[:, :, 2] > FABRIC_RED_OVER_GREEN * red[:, :, 1].astype(np.float32))
-            on_mat = np.where(fabric, np.uint8(255), on_mat)
+            on_mat = np.where(beyond & fabric_along(red), np.uint8(255), on_mat)
         s = red[:, :, 2] / env
         # The lit mat beyond the edge: samples on the mat and out of any shadow.
         far = s[:, self._edge :]
@@ -370,7 +376,9 @@ class ShadowFinder:
         lits = [t / max(n, 1) for t, n in zip(lit_sum, n_lit, strict=True)]
         levels = np.repeat(np.array([0.5 * (c + t) for c, t in zip(cores, lits, strict=True)],
                                     np.float32), sizes)
-        outline, ok = _iso_outline(pts, unit, s, on_mat, levels, self._offsets, self._edge, beyond)
+        core_of = np.repeat(np.array(cores, np.float32), sizes) if beyond is not None else None
+        outline, ok = _iso_outline(pts, unit, s, on_mat, levels, self._offsets, self._edge, beyond,
+                                   core_of)
         shadows = []
         for a, size, core, lit, n in zip(starts, sizes, cores, lits, n_lit, strict=True):
             if n < _MIN_LIT_SAMPLES or lit - core < 0.2:
@@ -391,7 +399,7 @@ class ShadowFinder:
         points, evenly along the contour): points ``(M, 2)`` and unit directions ``(M, 2)`` in
         frame pixels, blob after blob, and the number of rays of each blob."""
         d = self.params.downscale
-        dense, sizes = [], []
+        dense, sizes, across = [], [], []
         for c in contours:
             q = c.reshape(-1, 2).astype(np.float32)
             n = q.shape[0]
@@ -402,16 +410,47 @@ class ShadowFinder:
             step = q.take(i0 + 1, axis=0, mode="wrap") - a  # the contour is closed
             dense.append(a + step * np.subtract(t, i0, dtype=np.float32)[:, None])
             sizes.append(k)
+            # The contour's own direction over +-2 grid steps (OpenCV's outer contours run
+            # counter-clockwise on screen: the outward side is to the right of the way they go).
+            # A small or thin blob's contour gives no direction worth following (a sliver along
+            # the rim, its two sides a grid step apart): only radial rays there.
+            tangent = (q.take(i0 + 2, axis=0, mode="wrap") - q.take(i0 - 2, axis=0, mode="wrap")
+                       if cv2.contourArea(c) >= _MIN_TURN_AREA else np.zeros_like(a))
+            across.append(np.stack([-tangent[:, 1], tangent[:, 0]], axis=1))
         pts = (np.concatenate(dense) if len(dense) > 1 else dense[0]) * np.float32(d) + self._origin
         dvec = pts - np.repeat(centres, sizes, axis=0)
         # A point at the centre has no direction: its ray finds no edge and is left out there.
         norm = np.maximum(np.hypot(dvec[:, 0], dvec[:, 1]), np.float32(1e-6))
-        return pts, dvec / norm[:, None], sizes
+        unit = dvec / norm[:, None]
+        # Where the outline turns away from the centre (a bare foot's arch, a sole bent by the
+        # lens near the rim: the centre may lie outside the blob), a ray from the centre starts
+        # outside the shadow or crosses lit mat, finds no edge, and the outline bridged the
+        # concavity; there the ray follows the outline's outward normal instead.
+        normal = np.concatenate(across) if len(across) > 1 else across[0]
+        nn = np.hypot(normal[:, 0], normal[:, 1])
+        normal = normal / np.maximum(nn, np.float32(1e-6))[:, None]
+        # (Not at a spur of the coarse contour, out and back along itself: no direction there.)
+        turned = (nn >= 2.0) & ((unit * normal).sum(axis=1) < _RADIAL_MIN_COS)
+        if turned.any():
+            unit[turned] = normal[turned]
+        return pts, unit, sizes
+
+
+def fabric_along(samples_bgr: np.ndarray) -> np.ndarray:
+    """Which samples ``(M, S, 3)`` BGR along rays are fabric by colour (red >=
+    ``FABRIC_RED_OVER_GREEN`` x green), ``(M, S)`` bool. In a contact's shadow the fabric is dark
+    (red ~25 over green ~10 DN) and one sample in ten fails the colour by sensor noise alone: a
+    ray leaves the fabric where two samples in a row are not fabric (at the first of them), not
+    at a noisy one."""
+    fabric = samples_bgr[:, :, 2] > FABRIC_RED_OVER_GREEN * samples_bgr[:, :, 1].astype(np.float32)
+    fabric[:, :-1] |= fabric[:, 1:]
+    return fabric
 
 
 def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.ndarray,
                  level: np.ndarray, offsets: np.ndarray, edge: int,
-                 beyond: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 beyond: np.ndarray | None = None,
+                 core: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Where the ratio samples ``s (M, S)`` along the rays ``pts + unit * offsets`` first rise
     through each ray's ``level (M,)`` within the first ``edge`` samples, sub-pixel: points
     ``(M, 2)`` and whether each ray found such a crossing, starting inside the shadow, with
@@ -420,7 +459,11 @@ def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.nd
     ``beyond (M, S)`` bool, where samples lie beyond the resting mat's outline: a ray that
     leaves the fabric there while still in the shadow meets the deflected mat's silhouette (the
     fabric beyond a deep sole rises steeper than the ray and is hidden behind it), and the
-    shadow's edge is that silhouette, halfway between the last fabric and the first other sample."""
+    shadow's edge is that silhouette, halfway between the last fabric and the first other sample.
+    Unless the ray rose on the fabric before leaving it, by more than half the way from the
+    blob's ``core (M,)`` to its level: then lit fabric was seen beyond the sole, a strip too
+    narrow (the sole's end just inside the rim, the hem dark beyond) to reach the level through
+    the blur, and the edge is the rise to it (halfway between the core and the strip's peak)."""
     width = s.shape[1]
     below = s[:, :edge] < level[:, None]
     # The first sample not below the level; a crossing when the ray starts below it.
@@ -439,7 +482,21 @@ def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.nd
         left = off[rows, k] & (k > 0) & below[:, 0] & below[rows, np.maximum(k - 1, 0)]
         left &= ((k < j) | (j == 0)) & beyond[rows, k]
         left &= np.all(below[:, :edge] | (np.arange(edge) >= k[:, None]), axis=1)
-        t = np.where(left, offsets[np.maximum(k - 1, 0)] + 0.5, t)
+        t_left = offsets[np.maximum(k - 1, 0)] + 0.5
+        if core is not None and left.any():
+            before = np.arange(edge) < k[:, None]
+            fabric_s = np.where(before, s[:, :edge], -np.inf)
+            peak = fabric_s.max(axis=1)
+            strip = left & (peak - core > 0.5 * (level - core))
+            if strip.any():
+                half = 0.5 * (core + peak)
+                rise = (fabric_s >= half[:, None]) & (np.arange(edge) > 0)
+                i = np.argmax(rise, axis=1)
+                strip &= rise[rows, i]
+                a, b = s[rows, np.maximum(i - 1, 0)], s[rows, i]
+                f = np.clip((half - a) / np.maximum(b - a, np.float32(1e-9)), 0.0, 1.0)
+                t_left = np.where(strip, offsets[np.maximum(i - 1, 0)] + f, t_left)
+        t = np.where(left, t_left, t)
         ok = ok | left
     return pts + unit * t[:, None], ok
 

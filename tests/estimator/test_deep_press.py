@@ -107,3 +107,47 @@ def test_a_refresh_due_during_a_press_at_the_rim_waits_for_a_frame_without(setup
         assert len(finds) == 2
     assert len(est.process(deep, 280.0).contacts) == 1 and len(finds) == 3
     assert est.process(empty).contacts == ()
+
+
+def test_a_sole_ending_just_inside_the_rim_is_not_read_to_the_hem(setup):
+    """The lit fabric between a sole's end and the dark hem beyond is a strip narrower than the
+    blur: the ray rises on it but never to the shadow's 50 % level before it leaves the fabric.
+    It is not the mat's silhouette (the fabric beyond the sole is seen): the edge is the rise to
+    the strip. Read to the hem, this sole was 4.8 % long (Z +7.6 mm, Y -6 mm)."""
+    renderer, est = setup
+    sole = Sole("foot", 260.0, 100.0, math.pi / 2)
+    outline = sole_outline(sole, 0.0, 200.0)
+    # The premise: the sole ends inside the resting rim's cone, within a few mm of it.
+    reach = np.hypot(outline[:, 0], outline[:, 1]).max() / (renderer.D - 70.0) / (renderer.R / renderer.D)
+    assert 0.9 < reach < 1.0
+    frame = renderer.render(View((Load(0.0, 200.0, 70.0, sole),)), 1.0, np.random.default_rng(3))
+    (c,) = est.with_contact_size(260.0).process(frame).contacts
+    assert abs(c.z_mm - 70.0) < 2.5, c.z_mm
+    assert math.hypot(c.x_mm, c.y_mm - 200.0) < 2.5, (c.x_mm, c.y_mm)
+
+
+def test_a_bare_foot_bent_by_the_lens_keeps_its_arch(setup):
+    """Off the centre the lens bends a bare foot's print into a banana whose centre lies near or
+    outside its concave side: rays from the centre crossed lit mat there, found no edge, and the
+    outline bridged the arch (confidence 0.17, the fill of its ellipse gone). Rays follow the
+    outline's normal where it turns away from the centre."""
+    renderer, est = setup
+    sole = Sole("barefoot", 270.0, 97.0, -1.993)
+    frame = renderer.render(View((Load(-98.2, -21.6, 121.8, sole),)), 1.0, np.random.default_rng(3))
+    (c,) = est.with_contact_size(270.0).process(frame).contacts
+    assert c.confidence > 0.6, c.confidence
+    assert abs(c.z_mm - 121.8) < 3.0 and math.hypot(c.x_mm + 98.2, c.y_mm + 21.6) < 4.0, c
+
+
+def test_a_noisy_sample_in_a_dark_shadow_does_not_end_the_fabric():
+    """Beyond the resting rim, a ray leaves the fabric where the colour stops being red. In a
+    sole's shadow (red ~25 over green ~10 DN) one sample in ten failed red >= 2x green by sensor
+    noise alone and cut the ray there: ragged sole ends beyond the rim (a 96 kg jumper's feet
+    read 8.7 mm RMSE there, 7.3 with this)."""
+    from estimator.shadow import fabric_along
+
+    shadow, noisy, hem = (9, 11, 26), (10, 15, 27), (60, 62, 70)
+    ray = np.array([[shadow, shadow, noisy, shadow, shadow, hem, hem, hem]], np.uint8)
+    fabric = fabric_along(ray)
+    assert fabric[0].tolist() == [True] * 5 + [False] * 3  # leaves at the hem, not at the noise
+    assert not fabric_along(np.array([[shadow, hem]], np.uint8))[0, 1]  # the last sample too
