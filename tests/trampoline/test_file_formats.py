@@ -41,16 +41,22 @@ def test_correction_round_trip_is_exact(tmp_path, method):
 
 
 def test_the_repositorys_calibration_files_keep_loading():
-    # Files written before the formats moved here (config/sim/*.json) read as they did.
+    # Files written before the formats moved here (config/sim/*.json until 2026-12-18, kept in
+    # tests/trampoline/old_files/) read as they did; so do today's config/sim files.
     from pathlib import Path
 
+    old = Path(__file__).resolve().parent / "old_files"
     sim = Path(__file__).resolve().parents[2] / "config" / "sim"
-    camera = load_camera(sim / "camera.json")
+    camera = load_camera(old / "camera.json")
     assert camera.image_size == (640, 480) and camera.max_angle_deg == 110.0
+    for folder in (old, sim):
+        raw = json.loads((folder / "camera.json").read_text())
+        assert camera_to_dict(load_camera(folder / "camera.json")) == {k: v for k, v in raw.items() if k != "calibration"}
+        correction = load_correction(folder / "correction.json")
+        assert correction_to_dict(correction) == json.loads((folder / "correction.json").read_text())
+    # The shipped camera is valid as far as its calibration found (the image circle's edge), not a claimed 110.
     raw = json.loads((sim / "camera.json").read_text())
-    assert camera_to_dict(camera) == {k: v for k, v in raw.items() if k != "calibration"}
-    correction = load_correction(sim / "correction.json")
-    assert correction_to_dict(correction) == json.loads((sim / "correction.json").read_text())
+    assert load_camera(sim / "camera.json").max_angle_deg == raw["calibration"]["max_angle_deg"] < 110.0
 
 
 CAM = CameraModel(124.1, 124.3, 322.6, 241.3, 0.021, -0.0062, 0.0011, -0.0001)
