@@ -267,7 +267,10 @@ class FootLengthLearner:
         if n == 0:
             return FootLength(key, self.prior_mm, self.prior_mm * math.sqrt(self._var_prior) / self._u_prior,
                               "prior", 0, self.prior_mm, self.prior_source, self._note())
-        if n >= s.foot_lock_min_ends and sigma <= length * s.foot_lock_sigma_pct / 100.0:
+        # A side locks on its own ends only: both feet's evidence stands in for a side with too
+        # few (left and right may differ), and locked on it, a side kept the two feet's mean.
+        own_enough = key not in SIDES or ends is own
+        if own_enough and n >= s.foot_lock_min_ends and sigma <= length * s.foot_lock_sigma_pct / 100.0:
             self._locked[key] = length
             return FootLength(key, length, sigma, "locked", n, self.prior_mm, self.prior_source)
         return FootLength(key, length, sigma, "learning", n, self.prior_mm, self.prior_source)

@@ -163,3 +163,31 @@ def test_a_session_too_short_to_learn_keeps_the_prior_and_says_so():
     for e in learner.estimates():
         assert e.state == "prior" and e.length_mm == 250.0 and e.evidence == 0
         assert e.prior_source == "typed" and e.note
+
+
+def test_a_side_does_not_lock_on_the_other_foots_evidence():
+    """A side with too few ends of its own uses both feet's (a stand-in, "left and right may
+    differ"); a figures update asking for it then locked the side on that evidence, and it kept
+    the other foot's length for good (the feet bench's S0 left: 237.6 mm for 241.1, its own ends
+    at 240.0)."""
+    learner = FootLengthLearner(DEPTH, FPS, 260.0, typed=False)
+    frames = bounces(18)
+    rng = np.random.default_rng(4)
+    jump, was_down = 0, False
+    for t, z in frames:
+        feet = []
+        if z is not None:
+            # Hops on the right foot for the first 8 jumps, then both feet.
+            for foot_id, side, length, x in ((1, "left", 262.0, -100.0), (2, "right", 270.0, 100.0)):
+                if side == "right" or jump >= 8:
+                    feet.append((foot_id, side, plane_of(x, 20.0, z, length, 100.0, rng), 0.9))
+        elif was_down:
+            jump += 1
+            if jump == 8:
+                before = {e.foot: e for e in learner.estimates()}  # the figures, mid-session
+                assert before["left"].evidence >= 10 and before["right"].state == "locked"
+        was_down = z is not None
+        learner.observe(t, feet, in_view=bool(feet))
+    est = {e.foot: e for e in learner.estimates()}
+    assert abs(est["left"].length_mm / 262.0 - 1) < 0.01, est["left"]
+    assert abs(est["right"].length_mm / 270.0 - 1) < 0.01, est["right"]
