@@ -8,7 +8,10 @@ the circle does not), every ray out of a centre guess is searched for its strong
 edges (smoothed over a small wedge, so texture averages out while the coherent circle does
 not; drops outward, and separately edges of either sign, the circle seen in more directions
 kept), and a circle is fitted to those edge points robustly: RANSAC, then geometric least
-squares on the inliers, whose scatter gives the uncertainty. Rays that leave the frame (or
+squares on the inliers. The uncertainty is the largest of: the inliers' scatter, their
+resampling by whole arcs (a bootstrap: edge errors run along the edge, and a circle cut by the
+frame is pinned only by its visible arcs), the circles other RANSAC runs find nearly as strong,
+and how well an edge is located at all. Rays that leave the frame (or
 reach a letterbox's padding) before meeting the circle contribute nothing: a circle cut by
 the frame is fitted to the arcs that are visible. Board corners found in the views are light
 through the lens: the circle must enclose them.
@@ -16,6 +19,7 @@ through the lens: the circle must enclose them.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,6 +30,9 @@ from scipy.optimize import least_squares
 
 N_RAYS = 360
 WEDGE_DEG = 3.0
+BOOTSTRAP_ARC_DEG = 10.0  # the uncertainty resamples the edge by arcs this long
+BOOTSTRAP_REPLICATES = 100
+EDGE_FLOOR_PX = 0.2  # how well a blurred edge is located at best (sub-pixel peak of the profile)
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,6 +177,28 @@ def _fit(p: np.ndarray, tol: float) -> tuple[float, float, float]:
     return float(fit.x[0]), float(fit.x[1]), float(fit.x[2])
 
 
+def _block_bootstrap(p: np.ndarray, cx: float, cy: float, tol: float, rng: np.random.Generator,
+                     replicates: int = BOOTSTRAP_REPLICATES) -> tuple[float, float]:
+    """Spread (1 sigma) of the circle's centre and radius when the edge points ``p`` are
+    resampled by arcs of ``BOOTSTRAP_ARC_DEG`` (whole arcs, with replacement): the edge's errors
+    are correlated along it (texture, vignetting, a board at the rim), and a circle seen over
+    part of its length is pinned only by the arcs that are in the frame; iid residuals say
+    neither."""
+    arc = (np.degrees(np.arctan2(p[:, 1] - cy, p[:, 0] - cx)) % 360.0 // BOOTSTRAP_ARC_DEG).astype(int)
+    arcs = [np.flatnonzero(arc == a) for a in np.unique(arc)]
+    if len(arcs) < 3:
+        return math.inf, math.inf
+    fits = []
+    for _ in range(replicates):
+        idx = np.concatenate([arcs[k] for k in rng.integers(0, len(arcs), len(arcs))])
+        if np.unique(arc[idx]).size >= 3:
+            fits.append(_fit(p[idx], tol))
+    if len(fits) < replicates // 2:
+        return math.inf, math.inf
+    f = np.array(fits)
+    return float(max(np.std(f[:, 0]), np.std(f[:, 1]))), float(np.std(f[:, 2]))
+
+
 def find_image_circle(images: Sequence[np.ndarray], *, lit_points: np.ndarray | None = None,
                       seed: int = 0) -> ImageCircle | None:
     """The image circle of a set of views of one fisheye camera, or None when no circle is
@@ -210,7 +239,7 @@ def _find(mean: np.ndarray, box: tuple[int, int, int, int], lit_points: np.ndarr
         runs = [_ransac(pts, ray, strength, tol, rng, r_range, lit)[0] for _ in range(4)]
         inl = max(runs, key=lambda m: float(strength[m].sum()))
         if inl.sum() < N_RAYS / 6:
-            return result
+            break
         p = pts[inl]
         cx, cy, r = _fit(p, tol)
         resid = np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r
@@ -224,7 +253,7 @@ def _find(mean: np.ndarray, box: tuple[int, int, int, int], lit_points: np.ndarr
             # Neighbouring rays share their smoothing wedge: about one independent point per wedge.
             cov *= max(1.0, WEDGE_DEG * 2 / (360.0 / N_RAYS))
         except np.linalg.LinAlgError:
-            return result
+            break
         angles = np.unique(np.round(np.degrees(np.arctan2(p[:, 1] - cy, p[:, 0] - cx))).astype(int) % 360)
         inside_frame = cx - r >= x0 - 1 and cy - r >= y0 - 1 and cx + r <= x1 and cy + r <= y1
         # A partly visible circle can be fitted about as well through other arcs: the other runs'
@@ -233,10 +262,16 @@ def _find(mean: np.ndarray, box: tuple[int, int, int, int], lit_points: np.ndarr
         alts = [_fit(pts[m], tol) for m in runs if m.sum() >= N_RAYS / 6 and float(strength[m].sum()) >= 0.8 * best]
         spread_c = max((math.hypot(a[0] - cx, a[1] - cy) for a in alts), default=0.0)
         spread_r = max((abs(a[2] - r) for a in alts), default=0.0)
-        result = ImageCircle(cx, cy, r, max(float(math.sqrt(max(cov[0, 0], cov[1, 1]))), spread_c),
-                             max(float(math.sqrt(cov[2, 2])), spread_r), float(len(angles) / 360.0),
-                             bool(inside_frame))
+        result = ImageCircle(cx, cy, r,
+                             max(float(math.sqrt(max(cov[0, 0], cov[1, 1]))), spread_c, EDGE_FLOOR_PX),
+                             max(float(math.sqrt(cov[2, 2])), spread_r, EDGE_FLOOR_PX),
+                             float(len(angles) / 360.0), bool(inside_frame))
+        inliers = (p, tol)
         if math.hypot(cx - centre[0], cy - centre[1]) < 0.5:
             break
         centre = (cx, cy)
-    return result
+    if result is None:
+        return None
+    boot_c, boot_r = _block_bootstrap(inliers[0], result.cx, result.cy, inliers[1], rng)
+    return dataclasses.replace(result, sigma_centre_px=max(result.sigma_centre_px, boot_c),
+                               sigma_radius_px=max(result.sigma_radius_px, boot_r))

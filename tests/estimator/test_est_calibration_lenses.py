@@ -124,7 +124,8 @@ def test_real_lens_with_a_bright_textured_surround_letterboxed(real_full):
     bright texture: every view is used and the lens is the one the plain copies give; the image
     circle is not taken for the frame. (Its radius is not pinned: only the left and right slivers
     of it are in the frame, and the circle found there is r 335 px for the 319 drawn, with an
-    uncertainty of 0.4 px that does not cover it: a known gap, docs/calibration.md.)"""
+    uncertainty of 0.4 px that does not cover it (0.9 px since the bootstrap over arcs, still
+    not): a known gap, docs/calibration.md.)"""
     _, pattern, square, full = real_full
     images, _, _ = _load(REAL / "urban_fisheye1_640x480")
     plain = full.camera.resized((640, 480))

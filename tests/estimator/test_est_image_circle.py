@@ -1,6 +1,8 @@
 """The image circle from the images: bright textured surrounds, circles of the scene's own,
 circles cut by the frame."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -44,6 +46,42 @@ def test_circle_cut_by_the_frame_is_fitted_to_its_visible_arcs():
     c = find_image_circle(_views(330.0, 236.0, 300.0))
     assert c is not None and not c.inside_frame
     assert (c.cx, c.cy, c.radius) == pytest.approx((330.0, 236.0, 300.0), abs=2.5)
+
+
+@pytest.mark.parametrize("surround", ["texture", "black", "bright"])
+def test_a_circle_cut_by_the_frame_reports_an_uncertainty_that_covers_its_error(surround):
+    """Its top and bottom beyond the frame (57 % of its edge in it). The uncertainty used to be
+    the edge points' scatter alone: a radius 0.12 px off was reported +-0.01 px (black surround)."""
+    c = find_image_circle(_views(330.0, 236.0, 300.0, surround=surround))
+    assert c is not None and not c.inside_frame
+    assert abs(c.radius - 300.0) <= 3 * c.sigma_radius_px
+    assert math.hypot(c.cx - 330.0, c.cy - 236.0) <= 3 * c.sigma_centre_px
+    assert c.sigma_radius_px < 1.0 and c.sigma_centre_px < 1.0  # and still pins it
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)
+def test_a_simulated_lens_whose_circle_is_cut_by_the_frame_is_within_its_uncertainty(tmp_path):
+    """A 160 degree lens rendered with its image circle 1.3x the frame's height (its top and
+    bottom beyond the frame): the circle found, and its reported uncertainty covering the
+    error. Before, r 310.75 px for 310.70 was reported +-0.01 px."""
+    import cv2
+
+    from estimator.calibration import corner_candidates
+    from simulator.lens import FisheyeCamera, lens_for_fov
+    from simulator.scene import MountParams, SceneParams
+    from simulator.writers import write_board_set
+
+    lens = lens_for_fov(160.0, projection="equisolid", circle_fraction=1.3)
+    write_board_set(tmp_path, count=6, seed=3, scene=SceneParams(lens=lens), max_theta_deg=70.0)
+    images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in sorted(tmp_path.glob("board_*.png"))]
+    lit = np.concatenate([c for img in images for c in corner_candidates(img, (9, 6)).values()])
+    c = find_image_circle(images, lit_points=lit)
+    # The lit disk's edge: where the renderer's fade over the lens' last 0.8 degrees is half way.
+    edge = lens.fx * float(FisheyeCamera.from_params(lens, MountParams()).distort(np.radians(lens.max_theta_deg - 0.4)))
+    assert c is not None and not c.inside_frame and c.arc_fraction < 0.7
+    assert abs(c.radius - edge) <= 3 * c.sigma_radius_px and c.sigma_radius_px < 1.0
+    assert math.hypot(c.cx - lens.cx, c.cy - lens.cy) <= 3 * c.sigma_centre_px and c.sigma_centre_px < 1.0
 
 
 def test_a_scene_circle_inside_the_lens_circle_is_not_taken_when_boards_lie_beyond_it():
