@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from estimator.calibration import calibrate_camera, opencv_baseline  # noqa: E402
+from simulator.surround import textured_surround  # noqa: E402
 
 SHARED = ROOT.parent.parent / "shared" / "data" / "real-fisheye"
 if not SHARED.exists():
@@ -53,17 +54,8 @@ def load_set(folder: Path) -> tuple[list[np.ndarray], tuple[int, int], float, di
 def textured(images: list[np.ndarray], circle: tuple[float, float, float], seed: int = 0) -> list[np.ndarray]:
     """The views with everything outside ``circle`` replaced by one static texture (bright
     blotches, stripes and text, like a camera's overlay or stray light): the same in every view."""
-    h, w = images[0].shape
-    rng = np.random.default_rng(seed)
-    tex = cv2.GaussianBlur(rng.uniform(40, 200, (h // 8 + 1, w // 8 + 1)).astype(np.float32), (0, 0), 1.0)
-    tex = cv2.resize(tex, (w, h), interpolation=cv2.INTER_CUBIC)
-    tex += 30 * np.sin(np.arange(w) / 7.0)[None, :]
-    tex = np.clip(tex, 0, 255).astype(np.uint8)
-    for k in range(6):
-        cv2.putText(tex, "CAM 01  0.000 fps", (10 + 40 * k, 30 + 120 * k), cv2.FONT_HERSHEY_SIMPLEX, 1.0, 255, 2)
-    yy, xx = np.mgrid[0:h, 0:w]
-    outside = np.hypot(xx - circle[0], yy - circle[1]) > circle[2]
-    return [np.where(outside, tex, img) for img in images]
+    return textured_surround(images, circle, seed, blur_sigma=1.0, labels=6, label_scale=1.0,
+                             label_origin=(10, 30), label_step=(40, 120))
 
 
 def simulated(work: Path, fov: float, count: int = 12, seed: int = 5) -> Path:

@@ -16,6 +16,7 @@ import pytest
 
 from estimator.calibration import calibrate_camera, opencv_baseline
 from estimator.camera import rising_limit_deg
+from simulator.surround import textured_surround
 
 ROOT = Path(__file__).resolve().parents[2]
 REAL = Path("/work/shared/data/real-fisheye")
@@ -101,21 +102,6 @@ def test_cli_report_png_and_frame_size(tmp_path):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
 
 
-def _textured_surround(images, circle, seed=0):
-    """Everything outside ``circle (cx, cy, r)`` replaced by one static bright texture with text
-    (a camera's overlay, stray light, a grey letterbox): a brightness threshold takes it for image."""
-    h, w = images[0].shape
-    rng = np.random.default_rng(seed)
-    tex = cv2.resize(rng.uniform(40, 200, (h // 8 + 1, w // 8 + 1)).astype(np.float32), (w, h),
-                     interpolation=cv2.INTER_CUBIC) + 30 * np.sin(np.arange(w) / 7.0)[None, :]
-    tex = np.clip(tex, 0, 255).astype(np.uint8)
-    for k in range(4):
-        cv2.putText(tex, "CAM 01  0.000 fps", (6 + 25 * k, 20 + 120 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.6, 255, 1)
-    yy, xx = np.mgrid[0:h, 0:w]
-    outside = np.hypot(xx - circle[0], yy - circle[1]) > circle[2]
-    return [np.where(outside, tex, img) for img in images]
-
-
 @needs_real
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
@@ -133,7 +119,7 @@ def test_real_lens_with_a_bright_textured_surround_letterboxed(real_full):
     box = json.loads((REAL / "urban_fisheye1_640x480" / "letterbox.json").read_text())
     disk = (c.cx * box["scale_x"] + box["pad_left"], c.cy * box["scale_y"] + box["pad_top"],
             c.radius * box["scale_x"])
-    cal = calibrate_camera(_textured_surround(images, disk), pattern, square)
+    cal = calibrate_camera(textured_surround(images, disk), pattern, square)
     assert len(cal.used) >= len(images) - 1
     assert cal.circle is None or cal.circle.radius < 0.9 * math.hypot(640, 480) / 2
     assert cal.camera.fx == pytest.approx(plain.fx, rel=0.005)
@@ -229,7 +215,7 @@ def test_a_lens_the_code_never_saw(tmp_path):
     write_board_set(tmp_path, count=8, seed=7, scene=SceneParams(lens=lens), max_theta_deg=90.0)
     images, pattern, square = _load(tmp_path)
     edge_r = lens.fx * float(FisheyeCamera.from_params(lens, MountParams()).distort(np.radians(lens.max_theta_deg)))
-    images = _textured_surround(images, (lens.cx, lens.cy, edge_r + 1.0))
+    images = textured_surround(images, (lens.cx, lens.cy, edge_r + 1.0))
     cal = calibrate_camera(images, pattern, square)
     not_found = {i for i, why in cal.skipped if "no checkerboard" in why}
     assert len(cal.used) == len(images) - len(not_found) and len(not_found) <= 1
