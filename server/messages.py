@@ -257,29 +257,6 @@ class ZenohStatus(_Part):
 # -- server -> client ------------------------------------------------------------------------
 
 
-class HelloMessage(ServerMessage):
-    """The first message on every connection (and the answer to the Zenoh query ``<prefix>/<id>/hello``)."""
-
-    model_config = _examples({
-        "type": "hello", "protocol": 1, "device_id": "sim-1", "server_version": "0.1.0", "fps": 90.0,
-        "camera": {"file": "config/sim/camera.json", "model": "kannala-brandt", "image_size": [640, 480],
-                   "max_angle_deg": 110.0, "rms_px": 0.11, "max_off_axis_deg": 84.3},
-        "calibration": {"file": "config/sim/correction.json", "method": "default", "mat_distance_mm": 255.0,
-                        "fitted_contact_size_mm": 100.0, "contact_size_mm": 260.0},
-        "estimator_ready": True, "types": ["contacts", "landing", "session", "status"], "session": None,
-    })  # fmt: skip
-    type: Literal["hello"] = "hello"
-    protocol: int = Field(description="changes only when a field changes meaning or disappears")
-    device_id: str
-    server_version: str
-    fps: float | None = Field(description="the source's frame rate")
-    camera: CameraInfo | None
-    calibration: CalibrationInfo | None
-    estimator_ready: bool = Field(description="false: no contacts will come; status.estimator.error says why")
-    types: list[str] = Field(description="the types a client may subscribe to")
-    session: SessionOut | None = Field(description="the open session with its figures, or null")
-
-
 class ContactsMessage(ServerMessage):
     """Every processed frame (or at the client's requested rate): the feet on the mat."""
 
@@ -337,6 +314,33 @@ def _landing_fields() -> dict[str, Any]:
 LandingMessage = create_model(  # noqa: N816 - a model class, named as one
     "LandingMessage", __base__=_LandingHead, __doc__=_LandingHead.__doc__, **_landing_fields()
 )
+
+
+class HelloMessage(ServerMessage):
+    """The first message on every connection (and the answer to the Zenoh query ``<prefix>/<id>/hello``)."""
+
+    model_config = _examples({
+        "type": "hello", "protocol": 1, "device_id": "sim-1", "server_version": "0.1.0", "fps": 90.0,
+        "camera": {"file": "config/sim/camera.json", "model": "kannala-brandt", "image_size": [640, 480],
+                   "max_angle_deg": 110.0, "rms_px": 0.11, "max_off_axis_deg": 84.3},
+        "calibration": {"file": "config/sim/correction.json", "method": "default", "mat_distance_mm": 255.0,
+                        "fitted_contact_size_mm": 100.0, "contact_size_mm": 260.0},
+        "estimator_ready": True, "types": ["contacts", "landing", "session", "status"], "session": None,
+        "last_landing": None,
+    })  # fmt: skip
+    type: Literal["hello"] = "hello"
+    protocol: int = Field(description="changes only when a field changes meaning or disappears")
+    device_id: str
+    server_version: str
+    fps: float | None = Field(description="the source's frame rate")
+    camera: CameraInfo | None
+    calibration: CalibrationInfo | None
+    estimator_ready: bool = Field(description="false: no contacts will come; status.estimator.error says why")
+    types: list[str] = Field(description="the types a client may subscribe to")
+    session: SessionOut | None = Field(description="the open session with its figures, or null")
+    last_landing: LandingMessage | None = Field(  # type: ignore[valid-type]
+        None, description="the open session's latest landing (a page opened mid-session shows it), or null"
+    )
 
 
 class SessionMessage(_SessionFields, ServerMessage):

@@ -25,6 +25,7 @@ from server.messages import (
     STREAM_TYPES,
     CalibrationMessage,
     HelloMessage,
+    LandingMessage,
     ServerMessage,
     SessionMessage,
     SessionOut,
@@ -86,6 +87,7 @@ class Runtime:
         self.recovered_sessions: list[SessionRecord] = []
         self.retention: dict[str, int] = {}  # what the start-up retention deleted
         self.last_session_message: SessionMessage | None = None
+        self.last_landing: ServerMessage | None = None  # the latest landing of a session (hello)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self.started_ns = time.monotonic_ns()
@@ -203,6 +205,8 @@ class Runtime:
     def _publish(self, message: ServerMessage) -> None:
         if isinstance(message, SessionMessage):
             self.last_session_message = message  # what a client connecting now is told (hello)
+        elif isinstance(message, LandingMessage) and message.session_id is not None:
+            self.last_landing = message
         self.bus.publish(message)
 
     def _publish_frame(self, messages: list[ServerMessage], capture_ns: int, handoff_ns: int) -> None:
@@ -283,6 +287,7 @@ class Runtime:
             **self.calibration_view(),
             "types": list(STREAM_TYPES),
             "session": None if record is None else self._hello_session(record),
+            "last_landing": self._hello_last_landing(record),
         })
 
     def use_estimator(self, build: EstimatorBuild) -> None:
@@ -291,6 +296,13 @@ class Runtime:
         self.estimator_build = build
         self.live.processor.set_estimator(build.estimator)
         self._publish_from_any_thread(CalibrationMessage.model_validate(self.calibration_view()))
+
+    def _hello_last_landing(self, record: SessionRecord | None) -> ServerMessage | None:
+        # Only the open session's: a page opened mid-session shows its last jump at once.
+        last = self.last_landing
+        if record is None or last is None or getattr(last, "session_id", None) != record.id:
+            return None
+        return last
 
     def _hello_session(self, record: SessionRecord) -> SessionOut:
         # The latest session message has the live figures: no need to replay every landing for

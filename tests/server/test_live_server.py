@@ -348,6 +348,10 @@ def test_hello_carries_the_open_session_with_live_figures(serve):
     h = asyncio.run(hello())
     assert h["session"]["id"] == session["id"] and h["session"]["state"] == "open"
     assert h["session"]["figures"]["jump_count"] == 3 and h["session"]["target_bpm"] == 100.0
+    # A page opened mid-session shows the last jump at once, not "-" until the next landing.
+    landings = httpx.get(server.http + f"/api/sessions/{session['id']}/landings.json").json()["landings"]
+    assert h["last_landing"]["session_id"] == session["id"] and h["last_landing"]["index"] == 3
+    assert h["last_landing"] == landings[-1]
 
 
 def test_the_stream_is_not_deflated_and_opencv_runs_in_the_calling_thread(serve):

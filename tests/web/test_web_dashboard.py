@@ -107,6 +107,10 @@ def test_session_started_and_stopped_from_the_page_then_exported(estimating_serv
     expect(by_testid(late, "count-label")).to_contain_text("Ada Browser", timeout=CONNECT_MS)
     # The label and the count are set together from hello: no landing counted by the late page yet.
     assert number_of(late, "jump-count") >= counted - 1  # one landing may be in flight
+    # ... and shows the session's last jump and its depth at once (hello.last_landing), not "-".
+    # Read at once: they are set with the label, and a later landing would set them anyway.
+    assert re.fullmatch(r"\d+", late.locator("#last-height").text_content()), late.locator("#last-height").text_content()
+    assert re.fullmatch(r"\d+ mm", late.locator("#peak-depth").text_content())
     by_testid(page, "session-stop").click()
     expect(by_testid(page, "session-start")).to_be_enabled(timeout=10_000)
     expect(by_testid(page, "session-stop")).to_be_disabled()

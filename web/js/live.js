@@ -55,6 +55,8 @@ stream.on("hello", (m) => {
   updateAxesNote();
   // The hello carries the session open on the server right now (null when none).
   applySession(m.session ? asSessionMessage(m.session) : null);
+  // Opened mid-session: the session's last jump at once, not "-" until the next landing.
+  if (m.session && m.last_landing) showLastLanding(m.last_landing);
 });
 
 stream.on("calibration", (m) => {
@@ -79,9 +81,7 @@ stream.on("landing", (m) => {
     renderCount();
   }
   trackRate(m.t_s);
-  $("last-height").textContent = fmt(m.jump_height_mm, 0);
-  $("peak-depth").textContent = `${fmt(m.depth_mm, 0)} mm`;
-  setPeak(m.depth_mm);
+  showLastLanding(m);
   charts.height.push(m.jump_height_mm);
   const rate = currentRate();
   if (rate !== null) {
@@ -91,6 +91,12 @@ stream.on("landing", (m) => {
 });
 
 stream.on("session", (m) => applySession(m));
+
+function showLastLanding(m) {
+  $("last-height").textContent = fmt(m.jump_height_mm, 0);
+  $("peak-depth").textContent = `${fmt(m.depth_mm, 0)} mm`;
+  setPeak(m.depth_mm);
+}
 
 // ---- session state ----------------------------------------------------------------------------
 
