@@ -137,6 +137,16 @@ _MAX_OUTLINE_POINTS = 96  # per blob: enough for a sub-pixel ellipse; more only 
 _MIN_LIT_SAMPLES = 8
 
 
+def contact_level_table(min_lit_level: float, contact_ratio: float) -> np.ndarray:
+    """``(1, 256)`` uint8: the candidate threshold of each lit level, 0 where the mat is not
+    lit (at or below ``min_lit_level``), else ``contact_ratio`` times the level, rounded: OpenCV's
+    ``threshold(TOZERO)`` then ``convertScaleAbs`` of every value, one table lookup per frame
+    instead of the two calls."""
+    levels = np.arange(256, dtype=np.uint8).reshape(1, 256)
+    _, lit = cv2.threshold(levels, min_lit_level, 0, cv2.THRESH_TOZERO)
+    return cv2.convertScaleAbs(lit, alpha=contact_ratio)
+
+
 @dataclass(frozen=True, slots=True)
 class Blobs:
     """Contact blobs found on the subsampled grid: their outer ``contours`` (grid points),
@@ -193,12 +203,17 @@ class ShadowFinder:
         self._env_f32 = np.zeros((sh, sw), np.float32)
         self._ratio_small = np.zeros((sh, sw), np.float32)
         self._thr_small = np.zeros_like(self._small)
+        self._thr_lut = contact_level_table(p.min_lit_level, p.contact_ratio)
         self._cand_small = np.zeros_like(self._small)
         self._labels = np.zeros((sh, sw), np.int32)
+        gy, gx = np.mgrid[0:sh, 0:sw]  # each grid point's column and row, flat (centroids)
+        self._grid_x, self._grid_y = gx.ravel().astype(np.float64), gy.ravel().astype(np.float64)
         k = max(3, int(round(p.envelope_kernel_px / d)) | 1)
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
         self._origin = np.array(region.box[:2], np.float32)
         self._ramp = np.arange(_MAX_OUTLINE_POINTS, dtype=np.float32)
+        self._along_tables: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._right = np.array([-1, 1], np.float32)
         self._offsets, self._edge = ray_offsets(d)
 
     def find(self, frame_bgr: np.ndarray) -> list[Shadow]:
@@ -227,9 +242,11 @@ class ShadowFinder:
         min_small = p.min_area_px / (d * d)
         if cv2.countNonZero(self._cand_small) < min_small:
             return None
-        n, labels, stats, centroids = cv2.connectedComponentsWithStats(
-            self._cand_small, labels=self._labels, connectivity=8)
-        areas = stats[:, cv2.CC_STAT_AREA].tolist()  # plain ints: no numpy scalar per blob
+        # The labels alone, and their areas and centroids by bincount: OpenCV's stats cost ~4x
+        # the labelling on this small grid (the same integer sums, the same double divisions).
+        n, labels = cv2.connectedComponents(self._cand_small, labels=self._labels, connectivity=8)
+        flat = labels.ravel()
+        areas = np.bincount(flat, minlength=n).tolist()  # plain ints: no numpy scalar per blob
         blobs = [i for i in range(1, n) if areas[i] >= min_small]
         if not blobs:
             return None
@@ -242,7 +259,7 @@ class ShadowFinder:
         # a frame has a few contacts, so a few more candidates than that are looked at.
         chosen, cores = [], []
         for i in blobs:
-            core = self._core(i, stats[i].tolist())
+            core = self._core(flat == i)
             if core <= p.max_core_ratio:
                 chosen.append(i)
                 cores.append(core)
@@ -258,21 +275,24 @@ class ShadowFinder:
             if parent < 0:
                 cx, cy = c[0, 0].tolist()
                 outline_of[int(labels[cy, cx])] = c
-        centres = (centroids[chosen] * d + self.region.box[:2]).astype(np.float32)
+        # In Python floats: the same doubles as numpy's, without its per-call cost on 1-8 rows.
+        sx = np.bincount(flat, weights=self._grid_x, minlength=n).tolist()
+        sy = np.bincount(flat, weights=self._grid_y, minlength=n).tolist()
+        bx, by = self.region.box[:2]
+        centres = np.array([(sx[i] / areas[i] * d + bx, sy[i] / areas[i] * d + by) for i in chosen],
+                           np.float32)
         return Blobs([outline_of[i] for i in chosen], centres, cores)
 
     def _candidates(self) -> None:
         """Lit envelope and candidate contact pixels of the subsampled grid inside this frame's
         mat (``_small_mask``)."""
-        p = self.params
         # A closing restricted to the mat: the dark outside must not enter the max, nor the
         # bright fill the min (else the lit level near the rim is wrong).
         cv2.bitwise_and(self._small, self._small_mask, dst=self._tmp)
         cv2.dilate(self._tmp, self._kernel, dst=self._tmp)
         cv2.max(self._tmp, self._outside_small, dst=self._tmp)
         cv2.erode(self._tmp, self._kernel, dst=self._env_small)
-        cv2.threshold(self._env_small, p.min_lit_level, 0, cv2.THRESH_TOZERO, dst=self._thr_small)
-        cv2.convertScaleAbs(self._thr_small, dst=self._thr_small, alpha=p.contact_ratio)
+        cv2.LUT(self._env_small, self._thr_lut, dst=self._thr_small)
         cv2.compare(self._small, self._thr_small, cv2.CMP_LT, dst=self._cand_small)
         cv2.bitwise_and(self._cand_small, self._small_mask, dst=self._cand_small)
 
@@ -328,11 +348,10 @@ class ShadowFinder:
         shadows.sort(key=lambda s: -s.area_px)
         return shadows[: self.params.max_contacts]
 
-    def _core(self, label: int, stat: list[int]) -> float:
-        """A blob's core level: the mean ratio of its darkest tenth, on the subsampled grid."""
-        x, y = stat[cv2.CC_STAT_LEFT], stat[cv2.CC_STAT_TOP]
-        w, h = stat[cv2.CC_STAT_WIDTH], stat[cv2.CC_STAT_HEIGHT]
-        inside = self._ratio_small[y : y + h, x : x + w][self._labels[y : y + h, x : x + w] == label]
+    def _core(self, blob: np.ndarray) -> float:
+        """A blob's core level: the mean ratio of its darkest tenth, on the subsampled grid
+        (``blob``: which grid points, flat, are the blob's)."""
+        inside = self._ratio_small.ravel()[blob]
         k = max(inside.size // 10, 1)
         return float(np.partition(inside, k - 1)[:k].sum()) / k
 
@@ -345,18 +364,17 @@ class ShadowFinder:
         through the same few calls."""
         p = self.params
         d = p.downscale
-        x0, y0 = self.region.box[:2]
         pts, unit, sizes = self._rays(contours, centres)
-        # Sample maps as separate x and y arrays (M, S): long inner loops, no interleaving.
-        mx = pts[:, 0:1] + unit[:, 0:1] * self._offsets
-        my = pts[:, 1:2] + unit[:, 1:2] * self._offsets
-        rx, ry = mx - np.float32(x0), my - np.float32(y0)
+        # Sample maps as separate x and y arrays (M, S): long inner loops, no interleaving; both
+        # in one (2, M, S) array (each numpy call costs more than its few thousand elements).
+        maps = pts.T[:, :, None] + unit.T[:, :, None] * self._offsets
+        mx, my = maps
+        rx, ry = region_maps = maps - self._origin[:, None, None]
         # Red (bilinear), the lit envelope (bilinear from the subsampled grid, whose sample
         # (i, j) is pixel (d * j, d * i) of the mat region) and the mat mask (nearest).
         red = cv2.remap(frame_bgr, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        inv = np.float32(1.0 / d)
-        env = cv2.remap(self._env_f32, rx * inv, ry * inv, cv2.INTER_LINEAR,
-                        borderMode=cv2.BORDER_REPLICATE)
+        ex, ey = region_maps * np.float32(1.0 / d)
+        env = cv2.remap(self._env_f32, ex, ey, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         on_mat = cv2.remap(self.region.mask, rx, ry, cv2.INTER_NEAREST,
                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         beyond = None
@@ -371,7 +389,8 @@ class ShadowFinder:
         far = s[:, self._edge :]
         lit_ok = (on_mat[:, self._edge :] > 0) & (far >= p.contact_ratio)
         starts = [0, *accumulate(sizes[:-1])]
-        n_lit = np.add.reduceat(np.count_nonzero(lit_ok, axis=1), starts).tolist()
+        n_lit = ([int(np.count_nonzero(lit_ok))] if len(sizes) == 1
+                 else np.add.reduceat(np.count_nonzero(lit_ok, axis=1), starts).tolist())
         lit_sum = np.add.reduceat(np.where(lit_ok, far, 0.0).sum(axis=1), starts).tolist()
         lits = [t / max(n, 1) for t, n in zip(lit_sum, n_lit, strict=True)]
         levels = np.repeat(np.array([0.5 * (c + t) for c, t in zip(cores, lits, strict=True)],
@@ -399,26 +418,23 @@ class ShadowFinder:
         points, evenly along the contour): points ``(M, 2)`` and unit directions ``(M, 2)`` in
         frame pixels, blob after blob, and the number of rays of each blob."""
         d = self.params.downscale
-        dense, sizes, across = [], [], []
+        dense, sizes, tangents = [], [], []
         for c in contours:
             q = c.reshape(-1, 2).astype(np.float32)
-            n = q.shape[0]
-            k = min(_MAX_OUTLINE_POINTS, d * n)
-            t = self._ramp[:k] * np.float32(n / k)  # positions along the contour, in its points
-            i0 = t.astype(np.intp)
-            a = q[i0]
-            step = q.take(i0 + 1, axis=0, mode="wrap") - a  # the contour is closed
-            dense.append(a + step * np.subtract(t, i0, dtype=np.float32)[:, None])
+            index, frac = self._along(q.shape[0])
+            k = frac.shape[0]
+            g = q.take(index, axis=0)  # each position's point, the next, and those 2 after and 2 before
+            a = g[:k]
+            dense.append(a + (g[k : 2 * k] - a) * frac)
             sizes.append(k)
             # The contour's own direction over +-2 grid steps (OpenCV's outer contours run
             # counter-clockwise on screen: the outward side is to the right of the way they go).
             # A small or thin blob's contour gives no direction worth following (a sliver along
             # the rim, its two sides a grid step apart): only radial rays there.
-            tangent = (q.take(i0 + 2, axis=0, mode="wrap") - q.take(i0 - 2, axis=0, mode="wrap")
-                       if cv2.contourArea(c) >= _MIN_TURN_AREA else np.zeros_like(a))
-            across.append(np.stack([-tangent[:, 1], tangent[:, 0]], axis=1))
+            tangents.append(g[2 * k : 3 * k] - g[3 * k :] if cv2.contourArea(c) >= _MIN_TURN_AREA
+                            else np.zeros_like(a))
         pts = (np.concatenate(dense) if len(dense) > 1 else dense[0]) * np.float32(d) + self._origin
-        dvec = pts - np.repeat(centres, sizes, axis=0)
+        dvec = pts - (centres[0] if len(sizes) == 1 else np.repeat(centres, sizes, axis=0))
         # A point at the centre has no direction: its ray finds no edge and is left out there.
         norm = np.maximum(np.hypot(dvec[:, 0], dvec[:, 1]), np.float32(1e-6))
         unit = dvec / norm[:, None]
@@ -426,7 +442,8 @@ class ShadowFinder:
         # lens near the rim: the centre may lie outside the blob), a ray from the centre starts
         # outside the shadow or crosses lit mat, finds no edge, and the outline bridged the
         # concavity; there the ray follows the outline's outward normal instead.
-        normal = np.concatenate(across) if len(across) > 1 else across[0]
+        tangent = np.concatenate(tangents) if len(tangents) > 1 else tangents[0]
+        normal = tangent[:, ::-1] * self._right  # (-dy, dx): the outward normal
         nn = np.hypot(normal[:, 0], normal[:, 1])
         normal = normal / np.maximum(nn, np.float32(1e-6))[:, None]
         # (Not at a spur of the coarse contour, out and back along itself: no direction there.)
@@ -434,6 +451,23 @@ class ShadowFinder:
         if turned.any():
             unit[turned] = normal[turned]
         return pts, unit, sizes
+
+    def _along(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Where a closed contour of ``n`` grid points is densified (``_rays``): the indices
+        ``(4k,)`` of the point at or before each of its ``k`` positions, of the next one, and of
+        those 2 after and 2 before (wrapped), and each position's fraction ``(k, 1)`` of the way
+        to the next point. The same for every contour of that length: made once."""
+        table = self._along_tables.get(n)
+        if table is None:
+            k = min(_MAX_OUTLINE_POINTS, self.params.downscale * n)
+            t = self._ramp[:k] * np.float32(n / k)  # positions along the contour, in its points
+            i0 = t.astype(np.intp)
+            index = np.concatenate([i0, (i0 + 1) % n, (i0 + 2) % n, (i0 - 2) % n])
+            table = (index, np.subtract(t, i0, dtype=np.float32)[:, None])
+            if len(self._along_tables) > 1024:  # contour lengths are few; a bound all the same
+                self._along_tables.clear()
+            self._along_tables[n] = table
+        return table
 
 
 def fabric_along(samples_bgr: np.ndarray) -> np.ndarray:
