@@ -128,14 +128,16 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
     """The same measures with OpenCV per outline (``cv2.moments`` of the polygon,
     ``cv2.fitEllipseDirect``): the per-frame path."""
     n = starts.size
-    ends = starts.tolist()[1:] + [pts.shape[0]]
-    centre = np.zeros((n, 2))
-    length, axis, width = np.zeros(n), np.zeros(n), np.zeros(n)
+    begins = starts.tolist()
+    ends = begins[1:] + [pts.shape[0]]
+    # One array for the float measures (columns: centre, length, axis, width): fewer calls.
+    table = np.zeros((n, 5))
+    centre, length, axis, width = table[:, 0:2], table[:, 2], table[:, 3], table[:, 4]
     reach = np.full((n, 2), np.nan)
     ok = np.zeros(n, bool)
     lo, hi = ROUND_ASPECT
     for i in range(n):
-        seg = pts[starts[i] : ends[i]]
+        seg = pts[begins[i] : ends[i]]
         if seg.shape[0] < 5:
             continue
         mean = seg.sum(axis=0) / seg.shape[0]

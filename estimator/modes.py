@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import cv2
 import numpy as np
 
-from estimator.backprojection import (contacts_from_shapes, locate_contacts, plane_map,
+from estimator.backprojection import (locate_contacts, plane_map,
                                       rotation_matrix, shapes_on_plane)
 from estimator.camera import CameraModel
 from estimator.contact import Ellipse, PlaneShape
@@ -118,6 +118,8 @@ class Mode(Protocol):
         ...
 
 
+_NAN_XYZ = (math.nan, math.nan, math.nan)
+
 # A contact's centre lies on the fabric: within the resting outline seen (shrunk by the rim margin)
 # plus this share, for a toe at the rim whose centroid the penumbra pushes out.
 MAT_REACH_FACTOR = 1.1
@@ -140,6 +142,7 @@ class DefaultMode:
         self.pose = correction.mat_pose()
         self.size = correction.size_model()
         self.rotation = rotation_matrix(self.pose.rotvec)
+        self._depth = correction.depth_model()
         # Built here (~0.1 s), not on the first contact, which must not come late.
         self.plane = plane_map(camera, self.rotation) if plane is None else plane
         self._region: MatRegion | None = None
@@ -250,10 +253,17 @@ class DefaultMode:
                       shapes.centre.tolist(), shapes.length.tolist(), width.tolist(),
                       shapes.axis_rad.tolist(), ends.tolist(), shapes.ok.tolist(), strict=True)]
         clock.lap("shapes")
-        # The contact's effective size for this real size: the pose itself does not change.
-        xyz = contacts_from_shapes(shapes, self.pose, self.size.effective(contact_size_mm))
-        xyz[~on_mat(xyz[:, 0], xyz[:, 1], reach)] = np.nan  # off the mat: no foot
-        return xyz, planes
+        # Each contact placed by the depth model, the geometry that places it again under a
+        # learned length (contacts_from_shapes in Python floats: a frame's few contacts cost
+        # less so than a dozen numpy calls); off the mat, no foot.
+        xyz = []
+        for plane in planes:
+            if plane is not None and plane.length > 1e-12:
+                x, y, z = self._depth.locate(plane, contact_size_mm)
+                xyz.append((x, y, z) if on_mat(x, y, reach) else _NAN_XYZ)
+            else:
+                xyz.append(_NAN_XYZ)
+        return np.array(xyz, dtype=np.float64), planes
 
     def measure(self, frame_bgr: np.ndarray) -> tuple[Measurement, ...]:
         shadows = self.detect(frame_bgr)
