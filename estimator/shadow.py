@@ -504,9 +504,10 @@ def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.nd
     j = np.argmin(below, axis=1)
     ok = below[:, 0] & (j > 0)
     idx = np.arange(0, s.size, width) + j  # flat index of that sample
+    before = idx - 1
     flat, mat = s.ravel(), on_mat.ravel()
-    s0, s1 = flat[idx - 1], flat[idx]
-    ok &= (mat[idx] > 0) & (mat[idx - 1] > 0)
+    s0, s1 = flat[before], flat[idx]
+    ok &= np.minimum(mat[idx], mat[before]) > 0  # both samples on the mat
     frac = np.clip((level - s0) / np.maximum(s1 - s0, np.float32(1e-9)), 0.0, 1.0)
     t = offsets[j - 1] + frac
     if beyond is not None:
