@@ -448,8 +448,7 @@ class ShadowFinder:
         normal = normal / np.maximum(nn, np.float32(1e-6))[:, None]
         # (Not at a spur of the coarse contour, out and back along itself: no direction there.)
         turned = (nn >= 2.0) & ((unit * normal).sum(axis=1) < _RADIAL_MIN_COS)
-        if turned.any():
-            unit[turned] = normal[turned]
+        np.copyto(unit, normal, where=turned[:, None])
         return pts, unit, sizes
 
     def _along(self, n: int) -> tuple[np.ndarray, np.ndarray]:
