@@ -110,13 +110,21 @@ class Recorded:
     today: list[tuple[Contact, ...]]  # contacts of the scale estimator at the jig's 100 mm
 
 
+def frames_folder(frames_dir: Path, spec: SessionSpec, n: int) -> Path:
+    """Where ``record`` keeps a session's ``n`` frames: named by the whole scene, not only the
+    simulator's seed (every --seed's sessions use seeds 1000 + k: named by it alone, a run of
+    --seed 7 read the frames of --seed 12's jumpers against its own truth)."""
+    tag = "".join(ch if ch.isalnum() else "-" for ch in spec.name)
+    return frames_dir / f"seed{spec.seed}-{n}-{tag}"
+
+
 def record(spec: SessionSpec, duration_s: float, estimators: dict, frames_dir: Path | None = None) -> Recorded:
     """Render and estimate one session; with ``frames_dir``, the frames are kept there (PNG, one
     per frame) and read back on the next run instead of rendered (a session renders in order:
     its folder is used only once complete)."""
     sim = SimulatedTrampoline(seed=spec.seed, scene=spec.scene)
     n = int(round(duration_s * sim.fps))
-    folder = None if frames_dir is None else frames_dir / f"seed{spec.seed}-{n}"
+    folder = None if frames_dir is None else frames_folder(frames_dir, spec, n)
     stored = folder is not None and (folder / "complete").is_file()
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)

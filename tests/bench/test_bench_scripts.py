@@ -82,3 +82,17 @@ def test_calibration_bench_measures_a_camera_file_against_the_simulators_lens():
     row = next(line for line in text.splitlines() if line.startswith(f"| {camera}"))
     cells = row.split("|")[2:-1]
     assert len(cells) == 6 and all("px" in c for c in cells) and "mm" in cells[1]  # 50 deg: the 300 mm ring
+
+
+def test_feet_bench_keeps_each_jumpers_frames_apart():
+    """bench/feet.py --frames: sessions of two --seed values share the simulator's seeds (1000 +
+    k); their frames were kept in one folder, and a run read the other jumper's frames."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        import feet
+    finally:
+        sys.path.remove(str(BENCH))
+    a, b = feet.session_specs(1, 7)[0], feet.session_specs(1, 12)[0]
+    assert a.seed == b.seed
+    assert feet.frames_folder(Path("f"), a, 10) != feet.frames_folder(Path("f"), b, 10)
+    assert feet.frames_folder(Path("f"), a, 10) == feet.frames_folder(Path("f"), feet.session_specs(2, 7)[0], 10)
