@@ -242,11 +242,13 @@ class ShadowFinder:
         min_small = p.min_area_px / (d * d)
         if cv2.countNonZero(self._cand_small) < min_small:
             return None
-        # The labels alone, and their areas and centroids by bincount: OpenCV's stats cost ~4x
-        # the labelling on this small grid (the same integer sums, the same double divisions).
+        # The labels alone, their areas counted over the labelled points only, and the chosen
+        # blobs' centroids from their own points: OpenCV's stats cost ~4x the labelling on this
+        # small grid, a bincount over the whole grid ~2x (the same integer sums, the same double
+        # divisions).
         n, labels = cv2.connectedComponents(self._cand_small, labels=self._labels, connectivity=8)
         flat = labels.ravel()
-        areas = np.bincount(flat, minlength=n).tolist()  # plain ints: no numpy scalar per blob
+        areas = np.bincount(flat[flat > 0], minlength=n).tolist()  # plain ints: no numpy scalar per blob
         blobs = [i for i in range(1, n) if areas[i] >= min_small]
         if not blobs:
             return None
@@ -257,12 +259,14 @@ class ShadowFinder:
         cv2.divide(self._small, self._env_f32, dst=self._ratio_small, dtype=cv2.CV_32F)
         # Hovering shadows are refused on the subsampled grid, before any full-resolution work;
         # a frame has a few contacts, so a few more candidates than that are looked at.
-        chosen, cores = [], []
+        chosen, cores, points = [], [], []
         for i in blobs:
-            core = self._core(flat == i)
+            blob = flat == i
+            core = self._core(blob)
             if core <= p.max_core_ratio:
                 chosen.append(i)
                 cores.append(core)
+                points.append(blob)
                 if len(chosen) == 2 * p.max_contacts:
                     break
         if not chosen:
@@ -275,12 +279,12 @@ class ShadowFinder:
             if parent < 0:
                 cx, cy = c[0, 0].tolist()
                 outline_of[int(labels[cy, cx])] = c
-        # In Python floats: the same doubles as numpy's, without its per-call cost on 1-8 rows.
-        sx = np.bincount(flat, weights=self._grid_x, minlength=n).tolist()
-        sy = np.bincount(flat, weights=self._grid_y, minlength=n).tolist()
+        # In Python floats: the same doubles as numpy's, without its per-call cost on 1-8 rows
+        # (sums of whole numbers: exact in any order).
         bx, by = self.region.box[:2]
-        centres = np.array([(sx[i] / areas[i] * d + bx, sy[i] / areas[i] * d + by) for i in chosen],
-                           np.float32)
+        centres = np.array([(float(self._grid_x[blob].sum()) / areas[i] * d + bx,
+                             float(self._grid_y[blob].sum()) / areas[i] * d + by)
+                            for i, blob in zip(chosen, points, strict=True)], np.float32)
         return Blobs([outline_of[i] for i in chosen], centres, cores)
 
     def _candidates(self) -> None:
@@ -368,13 +372,15 @@ class ShadowFinder:
         # Sample maps as separate x and y arrays (M, S): long inner loops, no interleaving; both
         # in one (2, M, S) array (each numpy call costs more than its few thousand elements).
         maps = pts.T[:, :, None] + unit.T[:, :, None] * self._offsets
-        mx, my = maps
-        rx, ry = region_maps = maps - self._origin[:, None, None]
+        mx, my = maps[0], maps[1]  # (indexing: cheaper than unpacking, which iterates)
+        region_maps = maps - self._origin[:, None, None]
+        rx, ry = region_maps[0], region_maps[1]
         # Red (bilinear), the lit envelope (bilinear from the subsampled grid, whose sample
         # (i, j) is pixel (d * j, d * i) of the mat region) and the mat mask (nearest).
         red = cv2.remap(frame_bgr, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        ex, ey = region_maps * np.float32(1.0 / d)
-        env = cv2.remap(self._env_f32, ex, ey, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        env_maps = region_maps * np.float32(1.0 / d)
+        env = cv2.remap(self._env_f32, env_maps[0], env_maps[1], cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_REPLICATE)
         on_mat = cv2.remap(self.region.mask, rx, ry, cv2.INTER_NEAREST,
                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         beyond = None
