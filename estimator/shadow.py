@@ -204,6 +204,7 @@ class ShadowFinder:
         self._ratio_small = np.zeros((sh, sw), np.float32)
         self._thr_small = np.zeros_like(self._small)
         self._thr_lut = contact_level_table(p.min_lit_level, p.contact_ratio)
+        self._lit_floor = np.float32(p.min_lit_level * 0.5)
         self._cand_small = np.zeros_like(self._small)
         self._labels = np.zeros((sh, sw), np.int32)
         gy, gx = np.mgrid[0:sh, 0:sw]  # each grid point's column and row, flat (centroids)
@@ -235,8 +236,8 @@ class ShadowFinder:
         self._candidates()
         self.rim_shadow = False  # a candidate reaches the resting rim this frame
         if self._rim_small is not None:
-            cv2.bitwise_and(self._cand_small, self._rim_small, dst=self._tmp)
-            self.rim_shadow = cv2.countNonZero(self._tmp) > 0
+            # Any candidate in the band: the largest one there, one call.
+            self.rim_shadow = cv2.norm(self._cand_small, cv2.NORM_INF, mask=self._rim_small) > 0
         if self.rim_shadow and self._follow_fabric(frame_bgr):
             self._candidates()
         min_small = p.min_area_px / (d * d)
@@ -254,8 +255,7 @@ class ShadowFinder:
             return None
         blobs.sort(key=lambda i: -areas[i])
         # The lit level, kept away from ~0 on the unlit rim (no division blow-up there).
-        np.copyto(self._env_f32, self._env_small)
-        cv2.max(self._env_f32, p.min_lit_level * 0.5, dst=self._env_f32)
+        np.maximum(self._env_small, self._lit_floor, out=self._env_f32)
         cv2.divide(self._small, self._env_f32, dst=self._ratio_small, dtype=cv2.CV_32F)
         # Hovering shadows are refused on the subsampled grid, before any full-resolution work;
         # a frame has a few contacts, so a few more candidates than that are looked at.
@@ -486,6 +486,9 @@ def fabric_along(samples_bgr: np.ndarray) -> np.ndarray:
     return fabric
 
 
+_BEFORE_AND_AT = np.array([-1, 0])
+
+
 def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.ndarray,
                  level: np.ndarray, offsets: np.ndarray, edge: int,
                  beyond: np.ndarray | None = None,
@@ -508,11 +511,12 @@ def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.nd
     # The first sample not below the level; a crossing when the ray starts below it.
     j = np.argmin(below, axis=1)
     ok = below[:, 0] & (j > 0)
-    idx = np.arange(0, s.size, width) + j  # flat index of that sample
-    before = idx - 1
-    flat, mat = s.ravel(), on_mat.ravel()
-    s0, s1 = flat[before], flat[idx]
-    ok &= np.minimum(mat[idx], mat[before]) > 0  # both samples on the mat
+    # Flat indices of the sample before that one and of that one, (M, 2): one gather per array.
+    idx = (np.arange(0, s.size, width) + j)[:, None] + _BEFORE_AND_AT
+    pair = s.take(idx)
+    s0, s1 = pair[:, 0], pair[:, 1]
+    mat = on_mat.take(idx)
+    ok &= np.minimum(mat[:, 0], mat[:, 1]) > 0  # both samples on the mat
     frac = np.clip((level - s0) / np.maximum(s1 - s0, np.float32(1e-9)), 0.0, 1.0)
     t = offsets[j - 1] + frac
     if beyond is not None:
