@@ -140,7 +140,7 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
         seg = pts[begins[i] : ends[i]]
         if seg.shape[0] < 5:
             continue
-        mean = seg.sum(axis=0) / seg.shape[0]
+        mean = np.add.reduce(seg, axis=0) / seg.shape[0]  # ndarray.sum without its Python wrapper
         q = seg - mean
         scale = 1000.0 / max(cv2.norm(q, cv2.NORM_INF), 1e-12)  # max |q|, one call
         q32 = (q * scale).astype(np.float32)

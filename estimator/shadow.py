@@ -282,8 +282,9 @@ class ShadowFinder:
         # In Python floats: the same doubles as numpy's, without its per-call cost on 1-8 rows
         # (sums of whole numbers: exact in any order).
         bx, by = self.region.box[:2]
-        centres = np.array([(float(self._grid_x[blob].sum()) / areas[i] * d + bx,
-                             float(self._grid_y[blob].sum()) / areas[i] * d + by)
+        add = np.add.reduce  # (ndarray.sum without its Python wrapper: the same reduction)
+        centres = np.array([(float(add(self._grid_x[blob])) / areas[i] * d + bx,
+                             float(add(self._grid_y[blob])) / areas[i] * d + by)
                             for i, blob in zip(chosen, points, strict=True)], np.float32)
         return Blobs([outline_of[i] for i in chosen], centres, cores)
 
@@ -357,7 +358,8 @@ class ShadowFinder:
         (``blob``: which grid points, flat, are the blob's)."""
         inside = self._ratio_small.ravel()[blob]
         k = max(inside.size // 10, 1)
-        return float(np.partition(inside, k - 1)[:k].sum()) / k
+        inside.partition(k - 1)  # in place: the mask's gather is a copy already
+        return float(np.add.reduce(inside[:k])) / k
 
     def _measure(self, frame_bgr: np.ndarray, contours: list[np.ndarray], centres: np.ndarray,
                  cores: list[float]) -> list[Shadow]:
@@ -393,11 +395,11 @@ class ShadowFinder:
         s = red[:, :, 2] / env
         # The lit mat beyond the edge: samples on the mat and out of any shadow.
         far = s[:, self._edge :]
-        lit_ok = (on_mat[:, self._edge :] > 0) & (far >= p.contact_ratio)
+        lit_ok = np.logical_and(on_mat[:, self._edge :], far >= p.contact_ratio)
         starts = [0, *accumulate(sizes[:-1])]
         n_lit = ([int(np.count_nonzero(lit_ok))] if len(sizes) == 1
                  else np.add.reduceat(np.count_nonzero(lit_ok, axis=1), starts).tolist())
-        lit_sum = np.add.reduceat(np.where(lit_ok, far, 0.0).sum(axis=1), starts).tolist()
+        lit_sum = np.add.reduceat(np.add.reduce(np.where(lit_ok, far, 0.0), axis=1), starts).tolist()
         lits = [t / max(n, 1) for t, n in zip(lit_sum, n_lit, strict=True)]
         levels = np.repeat(np.array([0.5 * (c + t) for c, t in zip(cores, lits, strict=True)],
                                     np.float32), sizes)
@@ -453,7 +455,7 @@ class ShadowFinder:
         nn = np.hypot(normal[:, 0], normal[:, 1])
         normal = normal / np.maximum(nn, np.float32(1e-6))[:, None]
         # (Not at a spur of the coarse contour, out and back along itself: no direction there.)
-        turned = (nn >= 2.0) & ((unit * normal).sum(axis=1) < _RADIAL_MIN_COS)
+        turned = (nn >= 2.0) & (np.add.reduce(unit * normal, axis=1) < _RADIAL_MIN_COS)
         np.copyto(unit, normal, where=turned[:, None])
         return pts, unit, sizes
 
@@ -509,7 +511,7 @@ def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.nd
     width = s.shape[1]
     below = s[:, :edge] < level[:, None]
     # The first sample not below the level; a crossing when the ray starts below it.
-    j = np.argmin(below, axis=1)
+    j = below.argmin(axis=1)
     ok = below[:, 0] & (j > 0)
     # Flat indices of the sample before that one and of that one, (M, 2): one gather per array.
     idx = (np.arange(0, s.size, width) + j)[:, None] + _BEFORE_AND_AT
@@ -517,7 +519,8 @@ def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.nd
     s0, s1 = pair[:, 0], pair[:, 1]
     mat = on_mat.take(idx)
     ok &= np.minimum(mat[:, 0], mat[:, 1]) > 0  # both samples on the mat
-    frac = np.clip((level - s0) / np.maximum(s1 - s0, np.float32(1e-9)), 0.0, 1.0)
+    # np.clip's layers of Python wrappers cost more than its two ufuncs.
+    frac = np.minimum(np.maximum((level - s0) / np.maximum(s1 - s0, np.float32(1e-9)), 0.0), 1.0)
     t = offsets[j - 1] + frac
     if beyond is not None:
         off = on_mat[:, :edge] == 0
