@@ -10,6 +10,9 @@ the mat region's refreshes are in it); with ``--video`` every frame of a session
 (e.g. ``trampoline simulate session``), under the given camera and correction files.
 ``compare`` prints the largest change of a contact's X, Y, Z (each frame's contacts paired in
 the order that moves them least) and the frames whose number of contacts differs, and exits 1 unless there are none and positions moved <= ``--tolerance-mm``.
+Every other field of a contact is recorded too (area, confidence, image ellipse, plane shape);
+``compare --exact`` also asks every field of every contact to be the same bit for bit (a change
+meant only to be faster).
 """
 
 from __future__ import annotations
@@ -24,8 +27,21 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from estimator.contact import Contact  # noqa: E402
 from estimator.correction import Correction  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
+
+
+_OTHER_FIELDS = ("confidence", "ellipse.cx", "ellipse.cy", "ellipse.major", "ellipse.minor",
+                 "ellipse.angle_deg", "plane.u", "plane.v", "plane.length", "plane.width",
+                 "plane.axis_rad", "plane.ends[0]", "plane.ends[1]", "plane.mat_reach_mm")
+
+
+def _other_fields(c: Contact) -> list[float]:
+    e, p = c.ellipse, c.plane
+    plane = ([p.u, p.v, p.length, p.width, p.axis_rad, *p.ends, p.mat_reach_mm] if p is not None
+             else [np.nan] * 8)
+    return [c.confidence, e.cx, e.cy, e.major, e.minor, e.angle_deg, *plane]
 
 
 def _record(args: argparse.Namespace) -> int:
@@ -56,8 +72,9 @@ def _record(args: argparse.Namespace) -> int:
     for i, frame in enumerate(sequence):
         contacts = est.process(frame).contacts
         counts.append(len(contacts))
-        rows.extend((i, c.x_mm, c.y_mm, c.z_mm, c.area_px) for c in contacts)
-    np.savez(args.out, counts=np.array(counts), contacts=np.array(rows, np.float64).reshape(-1, 5))
+        rows.extend((i, c.x_mm, c.y_mm, c.z_mm, c.area_px, *_other_fields(c)) for c in contacts)
+    np.savez(args.out, counts=np.array(counts),
+             contacts=np.array(rows, np.float64).reshape(-1, 5 + len(_OTHER_FIELDS)))
     print(f"{args.out}: {len(counts)} frames, {len(rows)} contacts")
     return 0
 
@@ -86,7 +103,19 @@ def _compare(args: argparse.Namespace) -> int:
     print(f"{ca.size} frames, {int(ca.sum())} contacts before, {int(cb.sum())} after; "
           f"frames whose count differs: {differ.size} {differ[:20].tolist()}; "
           f"max |dX|,|dY|,|dZ| {worst:.6f} mm (frames whose contacts swapped order: {order})")
-    return 0 if differ.size == 0 and worst <= args.tolerance_mm else 1
+    ok = differ.size == 0 and worst <= args.tolerance_mm
+    if args.exact:
+        xa, xb = a["contacts"], b["contacts"]
+        if xa.shape != xb.shape:
+            print(f"exact: recorded fields differ ({xa.shape[1]} vs {xb.shape[1]} columns): re-record both")
+            return 1
+        same = (xa == xb) | (np.isnan(xa) & np.isnan(xb))
+        names = ("frame", "x_mm", "y_mm", "z_mm", "area_px", *_OTHER_FIELDS)
+        changed = [f"{names[k]} ({int((~same[:, k]).sum())})" for k in range(same.shape[1]) if not same[:, k].all()]
+        print("exact: every field of every contact the same bit for bit" if not changed
+              else f"exact: fields that changed (contacts): {', '.join(changed)}")
+        ok &= not changed
+    return 0 if ok else 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     cmp_.add_argument("before", type=Path)
     cmp_.add_argument("after", type=Path)
     cmp_.add_argument("--tolerance-mm", type=float, default=0.01)
+    cmp_.add_argument("--exact", action="store_true",
+                      help="every field of every contact the same bit for bit (in the same order)")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     return _record(args) if args.command == "record" else _compare(args)
