@@ -180,6 +180,9 @@ class ShadowFinder:
         sh, sw = self._small_mask.shape
         self._outside_small = cv2.bitwise_not(self._small_mask)
         beyond = region.beyond
+        # The resting mat 255, the band beyond it 1 (find_mat_region's two are disjoint), else 0.
+        self._mat_code = (None if beyond is None else
+                          np.where(mask > 0, np.uint8(255), (beyond > 0).view(np.uint8)))
         self._beyond_small = (np.ascontiguousarray(beyond[::d, ::d])
                               if beyond is not None and cv2.countNonZero(beyond) else None)
         self._grown = False  # this frame's mat reaches beyond the resting outline
@@ -383,15 +386,18 @@ class ShadowFinder:
         env_maps = region_maps * np.float32(1.0 / d)
         env = cv2.remap(self._env_f32, env_maps[0], env_maps[1], cv2.INTER_LINEAR,
                         borderMode=cv2.BORDER_REPLICATE)
-        on_mat = cv2.remap(self.region.mask, rx, ry, cv2.INTER_NEAREST,
-                           borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         beyond = None
         if self._grown:
             # Beyond the resting outline: fabric where it is red enough; where a ray leaves the
             # fabric there still in the shadow, the shadow ends at the mat's own silhouette.
-            beyond = cv2.remap(self.region.beyond, rx, ry, cv2.INTER_NEAREST,
-                               borderMode=cv2.BORDER_CONSTANT, borderValue=0) > 0
-            on_mat = np.where(beyond & fabric_along(red), np.uint8(255), on_mat)
+            # The mat and the band beyond it read in one lookup of their joint code.
+            code = cv2.remap(self._mat_code, rx, ry, cv2.INTER_NEAREST,
+                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            beyond = code == 1
+            on_mat = ((code == 255) | (beyond & fabric_along(red))).view(np.uint8)
+        else:
+            on_mat = cv2.remap(self.region.mask, rx, ry, cv2.INTER_NEAREST,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         s = red[:, :, 2] / env
         # The lit mat beyond the edge: samples on the mat and out of any shadow.
         far = s[:, self._edge :]
