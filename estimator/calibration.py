@@ -7,7 +7,9 @@ What it does, and why:
 - Each view's corners are found by both of OpenCV's detectors (the sector-based
   ``findChessboardCornersSB`` and the classic ``findChessboardCorners`` with ``cornerSubPix``):
   which one is more accurate depends on the lens, the blur and the board's size in the image,
-  so after a first fit each view keeps the set that fits the lens best.
+  so after a first fit each view keeps the set that fits the lens best - among the sets
+  measured alike, by ``cornerSubPix`` (see ``REFINED_RMS_TOLERANCE`` for why and when the
+  sector detector's own, unrefined corners are used instead).
 - The solver (``estimator.fisheye_fit``) projects by the angle from the axis, so every board is
   used to the lens' edge, beyond 90 degrees too; it starts from an equidistant lens fitted to
   the boards, not from an assumed field of view.
@@ -46,6 +48,16 @@ UNLIT_CONTRAST = 0.35  # a corner whose surroundings show less than this of the 
 CORNER_OUTLIER_FACTOR = 5.0  # a corner off by this many robust sigmas of all corners (and the floor) is misplaced
 MAT_SECTORS = 8  # azimuth sectors of the mat's outer ring (MAT_RING_DEG..MAT_FIELD_DEG) to reach
 MAT_RING_DEG = 40.0
+# The sector detector's own corners (unrefined "sb") have a smooth error: on a fisheye they lean
+# toward the image centre, more where the board is small and curved. A view's pose and the lens
+# absorb most of it, so their RMS understates it and beats refined corners' (whose error is
+# noise) on a view by up to 1.8x, while the focal length they give is biased (simulated 220
+# degree lens, 30 views: the per-view best kept them on 10 views, fy +0.17 %; refined corners on
+# every view +0.08 %, at +5 % RMS). So views choose among corner sets refined by cornerSubPix
+# in the same window (like with like), and the unrefined ones only where cornerSubPix does not
+# fit this lens: when the per-view best of all sets beats the refined sets' fit by more than
+# this factor over the whole set (the real shared lens: 1.02x, the simulated 220 degree: 1.05x).
+REFINED_RMS_TOLERANCE = 1.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -301,6 +313,12 @@ def _coverage(camera: CameraModel, views: list[np.ndarray], circle: ImageCircle 
     return circle_cov, mat_cov, int(sectors.size)
 
 
+def _unrefined(name: str) -> bool:
+    """A corner set not refined by cornerSubPix: the sector detector's own ("sb", also found in
+    a rectified view)."""
+    return name.split(" ")[0] == "sb"
+
+
 def _camera(fit: FisheyeFit, size: tuple[int, int], max_angle_deg: float = 179.0) -> CameraModel:
     fx, fy, cx, cy, k1, k2, k3, k4 = fit.intrinsics
     return CameraModel(fx, fy, cx, cy, k1, k2, k3, k4, image_size=size, max_angle_deg=max_angle_deg)
@@ -471,22 +489,29 @@ def calibrate_camera(images: Sequence[np.ndarray], inner_corners: tuple[int, int
             chosen[i] = name
             poses[i] = (pose.rvecs[0], pose.tvecs[0])
 
-    def choose_corners() -> None:
-        """Per view, the detector whose corners this lens explains best (pose refitted alone)."""
+    def choose_corners(unrefined: bool) -> tuple[dict[int, str], dict[int, tuple[np.ndarray, np.ndarray]]]:
+        """Per view, the corner set this lens explains best (pose refitted alone), among the
+        refined ones unless ``unrefined`` (or a view has no refined set)."""
+        names, best_poses = dict(chosen), dict(poses)
         for i in order:
-            if len(candidates[i]) < 2:
+            sets = [n for n in candidates[i] if unrefined or not _unrefined(n)] or list(candidates[i])
+            if len(sets) < 2 and sets[0] == chosen[i]:
                 continue
             scores = {}
-            for name, c in candidates[i].items():
-                o = objs[i][name]
+            for name in sets:
+                c, o = candidates[i][name], objs[i][name]
                 start = poses[i] if name == chosen[i] else initial_pose(fit.intrinsics, o, c)
                 one = fit_view_pose(fit.intrinsics, o, c, start)
                 scores[name] = (float(one.view_rms()[0]), (one.rvecs[0], one.tvecs[0]))
-            best = min(scores, key=lambda n: scores[n][0])
-            chosen[i], poses[i] = best, scores[best][1]
+            names[i] = min(scores, key=lambda n: scores[n][0])
+            best_poses[i] = scores[names[i]][1]
+        return names, best_poses
 
-    for _ in range(2 * len(images) + 4):  # bounded: each round trims corners, drops one view or stops
-        choose_corners()
+    unrefined = False
+    for _ in range(2 * (2 * len(images) + 4)):  # bounded: each round trims corners, drops one view or stops
+        names, best_poses = choose_corners(unrefined)
+        chosen.update(names)
+        poses.update(best_poses)
         fit = refine(fit.intrinsics, [poses[i] for i in order], [objs[i][chosen[i]] for i in order],
                      [candidates[i][chosen[i]] for i in order], loss="soft_l1", f_scale=f_scale)
         poses = dict(zip(order, zip(fit.rvecs, fit.tvecs)))
@@ -508,7 +533,18 @@ def calibrate_camera(images: Sequence[np.ndarray], inner_corners: tuple[int, int
         limit = max(OUTLIER_FACTOR * float(np.median(errors)), OUTLIER_FLOOR_PX)
         worst = int(np.argmax(errors))
         if errors[worst] <= limit or len(order) <= min_views:
-            break
+            if unrefined:
+                break
+            # Does cornerSubPix fit this lens? The refined sets' fit against every view's best.
+            names, best_poses = choose_corners(True)
+            if names == chosen:
+                break
+            alt = refine(fit.intrinsics, [best_poses[i] for i in order], [objs[i][names[i]] for i in order],
+                         [candidates[i][names[i]] for i in order], loss="soft_l1", f_scale=f_scale)
+            if fit.rms() <= REFINED_RMS_TOLERANCE * alt.rms():
+                break
+            unrefined = True
+            continue
         bad = order[worst]
         skipped.append((bad, f"reprojection error {errors[worst]:.2f} px, above {limit:.2f} px "
                              f"({OUTLIER_FACTOR:g}x the views' median): an outlier (misdetected corners?)"))

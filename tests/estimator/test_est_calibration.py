@@ -169,3 +169,33 @@ def test_opencv_baseline_calibrates_each_detectors_corners_of_the_views_with_a_b
     base = opencv_baseline(views[:4] + [np.zeros_like(views[0])], (8, 5), 30.0)
     assert base.views_with_board == 4
     assert base.best is None or base.best[0] == min(r[0] for r in (base.sb, base.classic) if r is not None)
+
+
+@pytest.mark.parametrize("refined_noise_px, unrefined_used", [(0.08, False), pytest.param(0.25, True, marks=pytest.mark.slow)])
+def test_views_choose_among_refined_corners_unless_cornersubpix_does_not_fit_the_lens(
+        monkeypatch, refined_noise_px, unrefined_used):
+    """The sector detector's own corners ("sb") lean toward the image centre: an error smooth
+    enough for the lens to absorb (here a pure 1 % shrink, all of it taken up by the focal
+    length), with less noise than cornerSubPix's. Judged by their own fit they beat the refined
+    sets on every view and the focal length came out 1 % short (the per-view best before);
+    views now choose among the refined sets. Where cornerSubPix does not fit the lens (its
+    corners 3x noisier than the detector's own over the whole set) the detector's own are used."""
+    import estimator.calibration as calibration
+
+    obj = board_points((8, 5), 30.0)
+    dirs = [(0, 0)] + [(t, p) for t in (30, 55, 80) for p in (0, 120, 240)]
+    truth = synthetic_views(CAMERA, dirs, obj, distance=350.0, seed=3)
+    rng = np.random.default_rng(7)
+    centre = np.array([CAMERA.cx, CAMERA.cy])
+    found = [{"sb": centre + (c - centre) * 0.99 + rng.normal(0, 0.07, c.shape),
+              "sb+subpix": c + rng.normal(0, refined_noise_px, c.shape)} for c in truth]
+    images = [np.full((480, 640), i, np.uint8) for i in range(len(truth))]
+    monkeypatch.setattr(calibration, "corner_candidates", lambda gray, pattern: dict(found[int(gray[0, 0])]))
+    cal = calibrate_camera(images, (8, 5), 30.0)
+    assert len(cal.used) == len(truth)
+    if unrefined_used:
+        assert set(cal.detectors) == {"sb"} and cal.rms_px < 0.11
+        return
+    assert "sb" not in cal.detectors
+    assert cal.camera.fx == pytest.approx(CAMERA.fx, rel=3e-3) and cal.camera.fy == pytest.approx(CAMERA.fy, rel=3e-3)
+    assert (cal.camera.cx, cal.camera.cy) == pytest.approx((CAMERA.cx, CAMERA.cy), abs=0.1)
