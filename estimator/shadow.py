@@ -45,6 +45,15 @@ BEYOND_RIM_SHARE = 0.15
 # red mat and in a contact's shadow alike); the frame, springs, hem and room behind the rim are not
 # (red ~1-1.5x green).
 FABRIC_RED_OVER_GREEN = 2.0
+# Red and darker than the lit mat is not only a shadow on fabric: a dark red object in the room
+# behind the springs (a sofa under dim light) is too, and the band beyond the rim takes it in.
+# Its blobs lie mostly beyond the resting outline with a weak, ragged edge (seed 5's unseen jig
+# set: 0-29 % of the ellipse on the resting mat, confidence 0.00-0.38). A sole at the rim may lie
+# mostly beyond it too (a simulated jumper's, seed 12: down to 15 %), but its edge is clear
+# (confidence 0.56-0.87 there; 0.77-0.97 on 27 rendered presses 90-160 mm deep, 170-230 mm out).
+# So a blob is no contact only when both say so.
+BEYOND_RIM_MAX_SHARE = 0.5  # of the shadow's area on the resting mat
+BEYOND_RIM_MIN_CONFIDENCE = 0.42
 
 
 @dataclass(frozen=True, slots=True)
@@ -353,8 +362,26 @@ class ShadowFinder:
     def edges(self, frame_bgr: np.ndarray, blobs: Blobs) -> list[Shadow]:
         """The full-resolution part of :meth:`find`: the shadows of ``blobs``, largest first."""
         shadows = self._measure(frame_bgr, blobs.contours, blobs.centres, blobs.cores)
+        if self._grown:
+            shadows = [s for s in shadows
+                       if s.confidence >= BEYOND_RIM_MIN_CONFIDENCE or self._rest_share(s.outline) >= BEYOND_RIM_MAX_SHARE]
         shadows.sort(key=lambda s: -s.area_px)
         return shadows[: self.params.max_contacts]
+
+    def _rest_share(self, outline: np.ndarray) -> float:
+        """The share of the area inside ``outline`` (frame pixels) that lies on the resting mat."""
+        x0, y0 = self.region.box[:2]
+        pts = np.round(outline - np.float32((x0, y0))).astype(np.int32)
+        bx, by, bw, bh = cv2.boundingRect(pts)
+        inside = np.zeros((bh, bw), np.uint8)
+        cv2.fillPoly(inside, [pts - np.int32((bx, by))], 255)
+        total = cv2.countNonZero(inside)
+        mh, mw = self.region.mask.shape
+        cx0, cy0, cx1, cy1 = max(bx, 0), max(by, 0), min(bx + bw, mw), min(by + bh, mh)
+        if total == 0 or cx1 <= cx0 or cy1 <= cy0:
+            return 0.0
+        on = cv2.bitwise_and(inside[cy0 - by : cy1 - by, cx0 - bx : cx1 - bx], self.region.mask[cy0:cy1, cx0:cx1])
+        return cv2.countNonZero(on) / total
 
     def _core(self, blob: np.ndarray) -> float:
         """A blob's core level: the mean ratio of its darkest tenth, on the subsampled grid
