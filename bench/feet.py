@@ -18,7 +18,9 @@ both pooled), the landing peak depth error (mean |error| over landings matched w
 the learned length's error per foot, misses (a foot pressed >= 10 mm with no contact) and extra
 contacts, for ``learned`` (the offset correction, lengths learned from the stream, the typed
 length a prior) and ``today`` (the scale correction with the typed length, or the correction's
-100 mm jig when none is typed, as `trampoline analyze` did).
+100 mm jig when none is typed, as `trampoline analyze` did). Then the same by the foot's true
+depth, and the estimator alone: each foot placed under its own true length (the learner left
+out), by how far the sole reaches over the resting rim's slope (where the error is).
 """
 
 from __future__ import annotations
@@ -248,6 +250,40 @@ def run_case(rec: Recorded, method: str, typed: float | None, corrections: dict,
     return score(rec, placed, landings, lengths)
 
 
+REACH_BINS = (0.0, 0.75, 1.0, 1.25, 1.5, 1e9)  # how far a sole reaches, over the rim's slope
+
+
+def estimator_alone(rec: Recorded, corrections: dict) -> dict:
+    """The estimator's own error, the length learner left out: after the first 5 landings each
+    foot in contact matched to the nearest contact placed under that foot's true length (within
+    MATCH_MM), grouped by how far the sole reaches on the mat plane (its centroid's distance
+    plus its farther end) over the resting rim's slope: bin -> (X, Y, Z) errors."""
+    depth = corrections["offset"].depth_model()
+    tp = rec.spec.scene.trampoline
+    rim_slope = tp.mat_radius_mm / tp.mat_distance_mm
+    truth_l = landings_from_frames(rec.truth, rec.fps)
+    start = truth_l[SKIP_LANDINGS - 1].contact_end_frame + 1 if len(truth_l) >= SKIP_LANDINGS else len(rec.truth)
+    out: dict = {b: [] for b in zip(REACH_BINS, REACH_BINS[1:])}
+    for i in range(start, len(rec.truth)):
+        for f in rec.truth[i]:
+            if not f.in_contact:
+                continue
+            best, bd = None, MATCH_MM
+            for c in rec.learned[i]:
+                if c.plane is None:
+                    continue
+                x, y, z = depth.locate(c.plane, rec.spec.lengths[f.foot])
+                d = math.hypot(x - f.x_mm, y - f.y_mm)
+                if d < bd:
+                    best, bd = (x - f.x_mm, y - f.y_mm, max(z, 0.0) - f.z_mm, c.plane), d
+            if best is None:
+                continue
+            p = best[3]
+            reach = (math.hypot(p.u, p.v) + max(p.ends)) / rim_slope
+            out[next(b for b in out if reach < b[1])].append(best[:3])
+    return out
+
+
 def rmse(v: list) -> float:
     return math.sqrt(sum(v) / len(v)) if v else float("nan")
 
@@ -345,6 +381,28 @@ def main(argv: list[str] | None = None) -> int:
                          for k, v in s.lengths.items())
         print(f"{rec.spec.name}: true L {rec.spec.lengths['left']:.1f} R {rec.spec.lengths['right']:.1f}; "
               f"learned from none: {desc}")
+    print()
+    print("the estimator alone (each foot placed under its own true length), by how far the sole "
+          "reaches over the rim's slope:")
+    acc = {b: [] for b in zip(REACH_BINS, REACH_BINS[1:])}
+    for rec in recs:
+        for b, e in estimator_alone(rec, corrections).items():
+            acc[b].extend(e)
+    cells = []
+    for (lo, hi), e in acc.items():
+        a = np.array(e, float).reshape(-1, 3)
+        label = f"{lo:.2f}-{hi:.2f}" if hi < 1e8 else f">={lo:.2f}"
+        if not len(a):
+            continue
+        cells.append(f"{label}: n {len(a)}, 3-D {math.sqrt(float((a ** 2).sum(axis=1).mean())):.2f} "
+                     f"(XY {math.sqrt(float((a[:, :2] ** 2).sum(axis=1).mean())):.2f}, Z bias "
+                     f"{a[:, 2].mean():+.2f} sd {a[:, 2].std():.2f})")
+    allv = np.array([v for e in acc.values() for v in e], float).reshape(-1, 3)
+    if len(allv):
+        print("  all: 3-D %.2f mm, Z bias %+.2f | " % (math.sqrt(float((allv ** 2).sum(axis=1).mean())),
+                                                       allv[:, 2].mean()) + " | ".join(cells))
+    else:
+        print("  no foot in contact after the first 5 landings")
     print(f"(total {time.perf_counter() - t0:.0f} s)")
     return 0
 

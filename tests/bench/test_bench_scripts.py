@@ -63,6 +63,7 @@ def test_feet_bench_prints_every_typed_length_for_both_methods():
     for case in ("true", "-15%", "-10%", "+10%", "+15%", "none"):
         for method in ("learned", "today"):
             assert any(r[:2] == [case, method] for r in rows), text
+    assert "the estimator alone (each foot placed under its own true length)" in text, text
 
 
 @pytest.mark.slow  # starts the server in its own process and times yardsticks (~40-90 s loaded)
