@@ -557,25 +557,29 @@ def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.nd
     t = offsets[j - 1] + frac
     if beyond is not None:
         off = on_mat[:, :edge] == 0
-        k = np.argmax(off, axis=1)  # the first sample off the fabric
+        k = off.argmax(axis=1)  # the first sample off the fabric
         rows = np.arange(s.shape[0])
-        left = off[rows, k] & (k > 0) & below[:, 0] & below[rows, np.maximum(k - 1, 0)]
+        k1 = np.maximum(k - 1, 0)
+        left = off[rows, k] & (k > 0) & below[:, 0] & below[rows, k1]
+        # (And every sample before k below the level: implied by these, as k < j means all
+        # before j are, and j == 0 with the first below means all are.)
         left &= ((k < j) | (j == 0)) & beyond[rows, k]
-        left &= np.all(below[:, :edge] | (np.arange(edge) >= k[:, None]), axis=1)
-        t_left = offsets[np.maximum(k - 1, 0)] + 0.5
+        t_left = offsets[k1] + 0.5
         if core is not None and left.any():
-            before = np.arange(edge) < k[:, None]
+            cols = np.arange(edge)
+            before = cols < k[:, None]
             fabric_s = np.where(before, s[:, :edge], -np.inf)
-            peak = fabric_s.max(axis=1)
+            peak = np.maximum.reduce(fabric_s, axis=1)
             strip = left & (peak - core > 0.5 * (level - core))
             if strip.any():
                 half = 0.5 * (core + peak)
-                rise = (fabric_s >= half[:, None]) & (np.arange(edge) > 0)
-                i = np.argmax(rise, axis=1)
+                rise = (fabric_s >= half[:, None]) & (cols > 0)
+                i = rise.argmax(axis=1)
                 strip &= rise[rows, i]
-                a, b = s[rows, np.maximum(i - 1, 0)], s[rows, i]
-                f = np.clip((half - a) / np.maximum(b - a, np.float32(1e-9)), 0.0, 1.0)
-                t_left = np.where(strip, offsets[np.maximum(i - 1, 0)] + f, t_left)
+                i1 = np.maximum(i - 1, 0)
+                a, b = s[rows, i1], s[rows, i]
+                f = np.minimum(np.maximum((half - a) / np.maximum(b - a, np.float32(1e-9)), 0.0), 1.0)
+                t_left = np.where(strip, offsets[i1] + f, t_left)
         t = np.where(left, t_left, t)
         ok = ok | left
     return pts + unit * t[:, None], ok
