@@ -95,15 +95,20 @@ class ServerMessage(_Part):
 
     def text(self) -> str:
         """The message's JSON, encoded on first use and then reused by every consumer."""
-        text = self._text
+        # The caches are read from pydantic's private-attribute dict (a slot) directly:
+        # ``self._text`` goes through BaseModel.__getattr__ in Python, which cost more than the
+        # encoding itself (5.7 us against 4.7 for a contacts message), per client per frame.
+        private: dict[str, Any] = self.__pydantic_private__  # type: ignore[assignment]
+        text = private["_text"]
         if text is None:
-            text = self._text = self.model_dump_json()
+            text = private["_text"] = self.model_dump_json()
         return text
 
     def ws_frame(self) -> bytes:
         """The message as one WebSocket text frame from a server (RFC 6455 5.2: final, unmasked,
         no extension), built on first use and written as it is to every client."""
-        frame = self._frame
+        private: dict[str, Any] = self.__pydantic_private__  # type: ignore[assignment]
+        frame = private["_frame"]
         if frame is None:
             payload = self.text().encode()
             n = len(payload)
@@ -113,7 +118,7 @@ class ServerMessage(_Part):
                 head = bytes((0x81, 126)) + n.to_bytes(2, "big")
             else:
                 head = bytes((0x81, 127)) + n.to_bytes(8, "big")
-            frame = self._frame = head + payload
+            frame = private["_frame"] = head + payload
         return frame
 
     def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Any:

@@ -57,8 +57,10 @@ def test_every_example_validates_and_each_message_is_encoded_once():
         example = model.example()
         validator.validate(json.loads(example.text()))
         assert example.text() is example.text()  # one encoding, however many consumers
+        assert example.ws_frame() is example.ws_frame() and example.ws_frame().endswith(example.text().encode())
         copy = example.model_copy(update={})
-        assert copy._text is None  # a copy (maybe changed) is encoded anew
+        assert copy._text is None and copy._frame is None  # a copy (maybe changed) is encoded anew
+        assert copy.ws_frame() == example.ws_frame()
     with pytest.raises(jsonschema.ValidationError):
         validator.validate({**json.loads(messages.PongMessage.example().text()), "surprise": 1})
 
