@@ -7,7 +7,8 @@ same dict with the same rounding and encodes it with ``json.dumps`` (as server/m
 before the models), once for the WebSocket clients and once more for Zenoh (as
 server/zenoh_link.py did). Paths run in rotating blocks; medians of the blocks, in microseconds
 per frame of this thread's CPU time (what the processing thread spends; less disturbed than
-wall time on a shared machine), and each path's ratio to the baseline.
+wall time on a shared machine), and each path's ratio to the baseline. The last path reads the
+cached WebSocket frame once per client, for 10 clients, as the event loop does every frame.
 
     .venv/bin/python bench/protocol.py [--feet 2] [--blocks 15] [--per-block 2000]
 """
@@ -96,6 +97,11 @@ def main(argv: list[str] | None = None) -> int:
         m = contacts_message(i, i / 90, feet, 123456789)
         return m.text(), m.text().encode(), feet_json(m)
 
+    def model_ws_clients(i: int) -> Any:
+        # The event loop reads the cached frame once per WebSocket client (server.ws's sink).
+        m = contacts_message(i, i / 90, feet, 123456789)
+        return [m.ws_frame() for _ in range(10)]
+
     paths = {
         "baseline: dict + json.dumps, WS only": baseline_ws,
         "baseline: dict + json.dumps for WS and again for Zenoh": baseline_ws_zenoh,
@@ -103,6 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         "model: contacts_message + text(), WS and Zenoh (encoded once)": model_ws_zenoh,
         "baseline, WS + Zenoh + recorded feet row": baseline_recorded,
         "model, WS + Zenoh + recorded feet row": model_recorded,
+        "model: contacts_message, framed and read by 10 WS clients": model_ws_clients,
     }
     a, b = baseline_message(7, 7 / 90, feet, 1), contacts_message(7, 7 / 90, feet, 1)
     assert json.loads(_dumps(a)) == json.loads(b.text()), "the model's JSON differs from the baseline's"
