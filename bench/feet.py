@@ -66,6 +66,13 @@ class SessionSpec:
     lengths: dict[str, float]  # true length per side
 
 
+def _finite_mean(values: list[float]) -> float:
+    """Mean of the finite values, nan when there are none (np.nanmean warns "Mean of empty slice"
+    for a method that placed no foot in any session, e.g. today's method with no length typed)."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
+
+
 def session_specs(n: int, base_seed: int) -> list[SessionSpec]:
     """Jumpers unlike the fit's: soles, widths, shapes, weights and light all drawn per session."""
     out = []
@@ -354,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
             ler = (f"{max(lerr, key=abs):+6.2f} max {np.mean(np.abs(lerr)):4.2f} mean" if lerr else "-")
             st = ",".join(sorted(set(states))) if states else "-"
             print(f"{name:>6} {method:>8} | {max(worst):8.2f} max {np.mean(worst):5.2f} avg {rmse(pooled):6.2f} "
-                  f"{np.nanmean(bias_l):+6.2f}/{np.nanmean(bias_r):+6.2f} | {np.mean(land) if land else float('nan'):8.2f} mm | "
+                  f"{_finite_mean(bias_l):+6.2f}/{_finite_mean(bias_r):+6.2f} | {np.mean(land) if land else float('nan'):8.2f} mm | "
                   f"{ler:>17} {st:>17} | {misses}/{pressed} {extras}")
     print()
     print("by the foot's true depth (both feet, all sessions, after the first 5 landings):")

@@ -13,10 +13,14 @@ BENCH = Path(__file__).resolve().parents[2] / "bench"
 
 
 def run_bench(script: str, *args: str) -> str:
+    return run_bench_streams(script, *args)[0]
+
+
+def run_bench_streams(script: str, *args: str) -> tuple[str, str]:
     out = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True,
                          text=True, timeout=240)
     assert out.returncode == 0, out.stderr[-2000:]
-    return out.stdout
+    return out.stdout, out.stderr
 
 
 def test_estimator_bench_times_all_three_paths_and_their_ratios():
@@ -58,7 +62,9 @@ def test_protocol_bench_times_the_models_beside_the_plain_dict_they_replaced():
 
 @pytest.mark.slow  # renders a jig fit and a short session (~1-2 min on a loaded machine)
 def test_feet_bench_prints_every_typed_length_for_both_methods():
-    text = run_bench("feet.py", "--sessions", "1", "--duration", "2", "--fit-frames", "1")
+    text, errors = run_bench_streams("feet.py", "--sessions", "1", "--duration", "2", "--fit-frames", "1")
+    # today's method with no length typed places no foot: its mean bias prints nan, without a numpy warning
+    assert "Warning" not in errors, errors
     rows = [line.split() for line in text.splitlines() if "|" in line]
     for case in ("true", "-15%", "-10%", "+10%", "+15%", "none"):
         for method in ("learned", "today"):
