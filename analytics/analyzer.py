@@ -102,7 +102,7 @@ class JumpAnalyzer:
         if self._last is not None and (frame <= self._last[0] or t_s <= self._last[1]):
             raise ValueError(f"frame {frame} at t_s {t_s}: not after frame {self._last[0]} at {self._last[1]}")
         for c in contacts:
-            if not all(math.isfinite(v) for v in (c.x_mm, c.y_mm, c.z_mm)):
+            if not (math.isfinite(c.x_mm) and math.isfinite(c.y_mm) and math.isfinite(c.z_mm)):
                 raise ValueError(f"frame {frame}: contact with a non-finite coordinate {c!r}")
         self._last = (frame, float(t_s))
         self._in_view, self._t_s = bool(contacts), float(t_s)

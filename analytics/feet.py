@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -43,7 +44,7 @@ def assign(cost: Sequence[Sequence[float]], gate: Sequence[float]) -> list[tuple
     deviations of where the foot may be now. Among the matchings with the most pairs, the one
     with the smallest negative log-likelihood ``sum(0.5 (d / sigma)^2 + 2 ln sigma)`` wins: a foot
     seen a moment ago (small sigma) beats one unseen for long at a similar distance. Exact
-    (depth-first over the gated pairs), cheap for the few feet and contacts of a frame.
+    (every gated choice per row), cheap for the few feet and contacts of a frame.
     Returns the matched (row, column) pairs.
     """
     # Each gated pair's cost once (the search visits a pair on many paths), columns used as bits.
@@ -52,24 +53,27 @@ def assign(cost: Sequence[Sequence[float]], gate: Sequence[float]) -> list[tuple
         sigma = max(gate[i], 1e-6) / 3.0
         log_term = 2.0 * math.log(sigma)
         options.append([(j, 0.5 * (d / sigma) ** 2 + log_term) for j, d in enumerate(row) if d <= gate[i]])
-    rows = len(options)
+    # Every row with its own single gated column: the only matching with a pair per row.
+    if len({opts[0][0] for opts in options if len(opts) == 1}) == len(options):
+        return [(i, opts[0][0]) for i, opts in enumerate(options)]
+    # Otherwise every choice per row (a column or none) in the order a depth-first search
+    # would visit them, so that ties go the same way; a handful for the feet of one frame.
     best: list[tuple[int, int]] = []
-    best_score = (-1, 0.0)
-
-    def search(i: int, used: int, n: int, total: float, picked: list[tuple[int, int]]) -> None:
-        nonlocal best, best_score
-        if i == rows:
-            if n > best_score[0] or (n == best_score[0] and total < best_score[1] - 1e-12):
-                best_score, best = (n, total), list(picked)
-            return
-        for j, cost_ij in options[i]:
-            if not used >> j & 1:
-                picked.append((i, j))
-                search(i + 1, used | 1 << j, n + 1, total + cost_ij, picked)
-                picked.pop()
-        search(i + 1, used, n, total, picked)
-
-    search(0, 0, 0, 0.0, [])
+    best_n, best_total = -1, 0.0
+    for combo in itertools.product(*[[*opts, None] for opts in options]):
+        used = n = 0
+        total = 0.0
+        for pick in combo:
+            if pick is not None:
+                if used >> pick[0] & 1:
+                    break
+                used |= 1 << pick[0]
+                n += 1
+                total += pick[1]
+        else:
+            if n > best_n or (n == best_n and total < best_total - 1e-12):
+                best_n, best_total = n, total
+                best = [(i, pick[0]) for i, pick in enumerate(combo) if pick is not None]
     return best
 
 
@@ -168,7 +172,7 @@ class FootTracker:
             tr.last_frame = frame
             tr.last_t = t_s
         feet = []
-        for tr in sorted(self._tracks, key=lambda tr: tr.id):
+        for tr in self._tracks:  # in id order: ids grow as tracks are appended
             if tr.last_frame == frame:
                 feet.append(FootState(tr.id, tr.side, tr.sx, tr.sy, tr.z, True))
             elif frame - tr.last_frame <= s.hold_frames:
