@@ -177,13 +177,18 @@ class FootTracker:
                 feet.append(FootState(tr.id, tr.side, tr.sx, tr.sy, tr.z, True))
             elif frame - tr.last_frame <= s.hold_frames:
                 feet.append(FootState(tr.id, tr.side, tr.sx, tr.sy, 0.0, False))
-        tracked = tuple(TrackedContact(tr.id, tr.side, px, py, pz, c.confidence)
-                        for (tr, c), (px, py, pz) in zip(seen, placed, strict=True))
+        tracked = tuple([TrackedContact(tr.id, tr.side, px, py, pz, c.confidence)
+                         for (tr, c), (px, py, pz) in zip(seen, placed, strict=True)])
         return tuple(feet), tracked
 
     def _assign_sides(self, seen: list[_Track]) -> None:
         facing = self._s.facing
-        if len(seen) >= 2:
+        if len(seen) == 2:  # the usual two feet: what the sort below gives, without it
+            a, b = seen
+            if lateral(b.x, b.y, facing) < lateral(a.x, a.y, facing):
+                a, b = b, a
+            a.side, b.side = "left", "right"
+        elif len(seen) > 2:
             ordered = sorted(seen, key=lambda tr: lateral(tr.x, tr.y, facing))
             ordered[0].side = "left"
             ordered[-1].side = "right"

@@ -290,8 +290,8 @@ class LandingDetector:
     def _sample(
         frame: int, t_s: float, loaded: Sequence[TrackedContact], complete: bool, disagree_mm: float
     ) -> _Sample:
-        w = sum(c.z_mm for c in loaded)
         depths = [c.z_mm for c in loaded]
+        w = sum(depths)
         if max(depths) - min(depths) <= disagree_mm:
             depth = max(depths)  # the mat under the feet: its deepest point
         else:
@@ -302,8 +302,8 @@ class LandingDetector:
             frame,
             t_s,
             depth,
-            sum(c.x_mm * c.z_mm for c in loaded) / w,
-            sum(c.y_mm * c.z_mm for c in loaded) / w,
+            sum([c.x_mm * c.z_mm for c in loaded]) / w,
+            sum([c.y_mm * c.z_mm for c in loaded]) / w,
             {c.foot_id: c.z_mm for c in loaded},
             {c.foot_id: c.side for c in loaded},
             complete,
