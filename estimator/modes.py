@@ -157,7 +157,7 @@ class DefaultMode:
 
     @property
     def depth_model(self) -> DepthModel | None:
-        return self.correction.depth_model()
+        return self._depth  # the one that places this mode's contacts (locate_detected)
 
     def rebuilt(self, correction: Correction, settings: EstimatorSettings) -> DefaultMode:
         same_pose = correction.mat_pose().rotvec == self.pose.rotvec

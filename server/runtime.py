@@ -87,7 +87,7 @@ class Runtime:
         self.recovered_sessions: list[SessionRecord] = []
         self.retention: dict[str, int] = {}  # what the start-up retention deleted
         self.last_session_message: SessionMessage | None = None
-        self.last_landing: ServerMessage | None = None  # the latest landing of a session (hello)
+        self.last_landing: LandingMessage | None = None  # type: ignore[valid-type]  # a session's latest (hello)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self.started_ns = time.monotonic_ns()
@@ -297,12 +297,10 @@ class Runtime:
         self.live.processor.set_estimator(build.estimator)
         self._publish_from_any_thread(CalibrationMessage.model_validate(self.calibration_view()))
 
-    def _hello_last_landing(self, record: SessionRecord | None) -> ServerMessage | None:
+    def _hello_last_landing(self, record: SessionRecord | None) -> LandingMessage | None:  # type: ignore[valid-type]
         # Only the open session's: a page opened mid-session shows its last jump at once.
         last = self.last_landing
-        if record is None or last is None or getattr(last, "session_id", None) != record.id:
-            return None
-        return last
+        return last if record is not None and last is not None and last.session_id == record.id else None
 
     def _hello_session(self, record: SessionRecord) -> SessionOut:
         # The latest session message has the live figures: no need to replay every landing for
