@@ -225,9 +225,12 @@ def test_game_log_numbers_are_not_clipped(server: Server, pages: Pages) -> None:
                 x_mm: 40 * (i % 5), y_mm: -30 * (i % 4), depth_mm: 80, jump_height_mm: 300, index: i + 1});
         }""")
         log = by_testid(page, "game-log")
-        n = int(by_testid(page, "game-landings").inner_text())
+        # The count and the log read in one evaluate: the server's own simulated jumper keeps
+        # landing, and a landing between two separate reads made them disagree (CI, stop 20).
+        n, numbers = page.evaluate("""() => [
+            Number(document.querySelector('[data-testid="game-landings"]').textContent),
+            [...document.querySelectorAll('[data-testid="game-log"] li .n')].map(el => el.textContent.trim())]""")
         assert n >= 18
-        numbers = log.locator("li .n").all_inner_texts()
         assert numbers[:18] == [str(k) for k in range(n, n - 18, -1)], numbers
         for k, span in enumerate(log.locator("li .n").element_handles()[:18]):
             inside = span.evaluate(
