@@ -260,9 +260,15 @@ def test_game_scores_a_landing(estimating_server: Server, pages: Pages) -> None:
         expect(by_testid(p, "connection-state")).to_have_text("connected", timeout=CONNECT_MS)
         by_testid(p, "game-start").click()
     count_above(page, "game-landings", 0)
-    score = number_of(page, "game-score")
-    number, entry = by_testid(page, "game-log").locator("li").first.inner_text().split(" ", 1)
-    assert 1 <= int(number) <= number_of(page, "game-landings"), number  # the newest landing first
+    # One evaluate: the simulated jumper keeps landing, and a landing between separate reads
+    # could score more than the score read before it.
+    score, first, landings = page.evaluate("""() => {
+        const text = id => document.querySelector(`[data-testid="${id}"]`).innerText.trim();
+        return [Number(text("game-score")), document.querySelector('[data-testid="game-log"] li').innerText,
+                Number(text("game-landings"))];
+    }""")
+    number, entry = first.split(" ", 1)
+    assert 1 <= int(number) <= landings, number  # the newest landing first
     assert entry.startswith("+") and "mm off" in entry, entry
     points = int(entry[1:].split(":")[0])
     assert 0 <= points <= 120 and score >= points
