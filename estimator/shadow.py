@@ -19,8 +19,9 @@ Why this shape:
   which the correction's size scale absorbs for a given camera.
 - Speed: the subsampled grid (every ``downscale``-th pixel of the mat's bounding box, into
   preallocated buffers) finds the blobs, their cores and coarse outlines; the full-resolution
-  frame is only sampled along the rays, every blob of a frame in the same few calls. Per-call
-  overhead, not pixels, is what costs here, so the code counts calls.
+  frame is only sampled along the rays, every blob of a frame in one compiled call
+  (:mod:`estimator.rays`). Per-call overhead, not pixels, is what costs here, so the code
+  counts calls.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import cv2
 import numpy as np
 
 from estimator.masks import bgr_to_yuv, ellipse_morphology, mask_runs, trampoline_outline
+from estimator.rays import FABRIC_RED_OVER_GREEN, trace_rays
 from estimator.settings import ShadowParams
 
 
@@ -41,10 +43,6 @@ from estimator.settings import ShadowParams
 # beyond a rim seen at 61 degrees). The region carries a band this share of its equivalent radius
 # wide beyond the resting outline, where fabric is told from frame and springs by its colour.
 BEYOND_RIM_SHARE = 0.15
-# Light through a red fabric stays red, lit or in a contact's shadow (red >= 2.5x green on a lit
-# red mat and in a contact's shadow alike); the frame, springs, hem and room behind the rim are not
-# (red ~1-1.5x green).
-FABRIC_RED_OVER_GREEN = 2.0
 # Red and darker than the lit mat is not only a shadow on fabric: a dark red object in the room
 # behind the springs (a sofa under dim light) is too, and the band beyond the rim takes it in.
 # Its blobs lie mostly beyond the resting outline with a weak, ragged edge (seed 5's unseen jig
@@ -139,10 +137,6 @@ def ray_offsets(downscale: int) -> tuple[np.ndarray, int]:
     return np.concatenate([edge, edge[-1] + np.array([3, 5, 7], np.float32)]), edge.size
 
 
-# Rays go from a blob's centre unless that is more than 60 degrees off the outline's normal.
-_RADIAL_MIN_COS = 0.5
-_MIN_TURN_AREA = 24.0  # grid px inside the coarse contour (~400 px): smaller blobs stay radial
-_MAX_OUTLINE_POINTS = 96  # per blob: enough for a sub-pixel ellipse; more only costs time
 _MIN_LIT_SAMPLES = 8
 
 
@@ -224,9 +218,6 @@ class ShadowFinder:
         k = max(3, int(round(p.envelope_kernel_px / d)) | 1)
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
         self._origin = np.array(region.box[:2], np.float32)
-        self._ramp = np.arange(_MAX_OUTLINE_POINTS, dtype=np.float32)
-        self._along_tables: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._right = np.array([-1, 1], np.float32)
         self._offsets, self._edge = ray_offsets(d)
 
     def find(self, frame_bgr: np.ndarray) -> list[Shadow]:
@@ -396,49 +387,18 @@ class ShadowFinder:
         """The full-resolution look at blobs of the subsampled grid (their outer ``contours``,
         ``centres (B, 2)`` in frame pixels and ``cores`` levels): the frame sampled along rays
         from each blob's centre through its densified outline, the lit level beyond the edge,
-        the sub-pixel edge at the level halfway between core and lit. Every blob's rays go
-        through the same few calls."""
+        the sub-pixel edge at the level halfway between core and lit (:func:`trace_rays`, every
+        blob's rays in one call)."""
         p = self.params
-        d = p.downscale
-        pts, unit, sizes = self._rays(contours, centres)
-        # Sample maps as separate x and y arrays (M, S): long inner loops, no interleaving; both
-        # in one (2, M, S) array (each numpy call costs more than its few thousand elements).
-        maps = pts.T[:, :, None] + unit.T[:, :, None] * self._offsets
-        mx, my = maps[0], maps[1]  # (indexing: cheaper than unpacking, which iterates)
-        region_maps = maps - self._origin[:, None, None]
-        rx, ry = region_maps[0], region_maps[1]
-        # Red (bilinear), the lit envelope (bilinear from the subsampled grid, whose sample
-        # (i, j) is pixel (d * j, d * i) of the mat region) and the mat mask (nearest).
-        red = cv2.remap(frame_bgr, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        env_maps = region_maps * np.float32(1.0 / d)
-        env = cv2.remap(self._env_f32, env_maps[0], env_maps[1], cv2.INTER_LINEAR,
-                        borderMode=cv2.BORDER_REPLICATE)
-        beyond = None
-        if self._grown:
-            # Beyond the resting outline: fabric where it is red enough; where a ray leaves the
-            # fabric there still in the shadow, the shadow ends at the mat's own silhouette.
-            # The mat and the band beyond it read in one lookup of their joint code.
-            code = cv2.remap(self._mat_code, rx, ry, cv2.INTER_NEAREST,
-                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            beyond = code == 1
-            on_mat = ((code == 255) | (beyond & fabric_along(red))).view(np.uint8)
-        else:
-            on_mat = cv2.remap(self.region.mask, rx, ry, cv2.INTER_NEAREST,
-                               borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-        s = red[:, :, 2] / env
-        # The lit mat beyond the edge: samples on the mat and out of any shadow.
-        far = s[:, self._edge :]
-        lit_ok = np.logical_and(on_mat[:, self._edge :], far >= p.contact_ratio)
+        points = np.concatenate(contours) if len(contours) > 1 else contours[0]
+        lengths = np.array([c.shape[0] for c in contours], np.int64)
+        mat = self._mat_code if self._grown else self.region.mask
+        outline, ok, sizes, n_lit, lits = trace_rays(
+            frame_bgr, self._env_f32, mat, self._grown, points.reshape(-1, 2), lengths, centres,
+            np.array(cores, np.float64), self._origin, p.downscale, self._offsets, self._edge,
+            p.contact_ratio)
+        sizes, n_lit, lits = sizes.tolist(), n_lit.tolist(), lits.tolist()
         starts = [0, *accumulate(sizes[:-1])]
-        n_lit = ([int(np.count_nonzero(lit_ok))] if len(sizes) == 1
-                 else np.add.reduceat(np.count_nonzero(lit_ok, axis=1), starts).tolist())
-        lit_sum = np.add.reduceat(np.add.reduce(np.where(lit_ok, far, 0.0), axis=1), starts).tolist()
-        lits = [t / max(n, 1) for t, n in zip(lit_sum, n_lit, strict=True)]
-        levels = np.repeat(np.array([0.5 * (c + t) for c, t in zip(cores, lits, strict=True)],
-                                    np.float32), sizes)
-        core_of = np.repeat(np.array(cores, np.float32), sizes) if beyond is not None else None
-        outline, ok = _iso_outline(pts, unit, s, on_mat, levels, self._offsets, self._edge, beyond,
-                                   core_of)
         shadows = []
         for a, size, core, lit, n in zip(starts, sizes, cores, lits, n_lit, strict=True):
             if n < _MIN_LIT_SAMPLES or lit - core < 0.2:
@@ -451,138 +411,6 @@ class ShadowFinder:
             if shadow is not None:
                 shadows.append(shadow)
         return shadows
-
-    def _rays(self, contours: list[np.ndarray], centres: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray, list[int]]:
-        """Rays of every blob: from its centre (``centres (B, 2)``, frame pixels) through its
-        outer contour on the subsampled grid, densified d-fold (at most ``_MAX_OUTLINE_POINTS``
-        points, evenly along the contour): points ``(M, 2)`` and unit directions ``(M, 2)`` in
-        frame pixels, blob after blob, and the number of rays of each blob."""
-        d = self.params.downscale
-        dense, sizes, tangents = [], [], []
-        for c in contours:
-            q = c.reshape(-1, 2).astype(np.float32)
-            index, frac = self._along(q.shape[0])
-            k = frac.shape[0]
-            g = q.take(index, axis=0)  # each position's point, the next, and those 2 after and 2 before
-            a = g[:k]
-            dense.append(a + (g[k : 2 * k] - a) * frac)
-            sizes.append(k)
-            # The contour's own direction over +-2 grid steps (OpenCV's outer contours run
-            # counter-clockwise on screen: the outward side is to the right of the way they go).
-            # A small or thin blob's contour gives no direction worth following (a sliver along
-            # the rim, its two sides a grid step apart): only radial rays there.
-            tangents.append(g[2 * k : 3 * k] - g[3 * k :] if cv2.contourArea(c) >= _MIN_TURN_AREA
-                            else np.zeros_like(a))
-        pts = (np.concatenate(dense) if len(dense) > 1 else dense[0]) * np.float32(d) + self._origin
-        dvec = pts - (centres[0] if len(sizes) == 1 else np.repeat(centres, sizes, axis=0))
-        # A point at the centre has no direction: its ray finds no edge and is left out there.
-        norm = np.maximum(np.hypot(dvec[:, 0], dvec[:, 1]), np.float32(1e-6))
-        unit = dvec / norm[:, None]
-        # Where the outline turns away from the centre (a bare foot's arch, a sole bent by the
-        # lens near the rim: the centre may lie outside the blob), a ray from the centre starts
-        # outside the shadow or crosses lit mat, finds no edge, and the outline bridged the
-        # concavity; there the ray follows the outline's outward normal instead.
-        tangent = np.concatenate(tangents) if len(tangents) > 1 else tangents[0]
-        normal = tangent[:, ::-1] * self._right  # (-dy, dx): the outward normal
-        nn = np.hypot(normal[:, 0], normal[:, 1])
-        normal = normal / np.maximum(nn, np.float32(1e-6))[:, None]
-        # (Not at a spur of the coarse contour, out and back along itself: no direction there.)
-        turned = (nn >= 2.0) & (np.add.reduce(unit * normal, axis=1) < _RADIAL_MIN_COS)
-        np.copyto(unit, normal, where=turned[:, None])
-        return pts, unit, sizes
-
-    def _along(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Where a closed contour of ``n`` grid points is densified (``_rays``): the indices
-        ``(4k,)`` of the point at or before each of its ``k`` positions, of the next one, and of
-        those 2 after and 2 before (wrapped), and each position's fraction ``(k, 1)`` of the way
-        to the next point. The same for every contour of that length: made once."""
-        table = self._along_tables.get(n)
-        if table is None:
-            k = min(_MAX_OUTLINE_POINTS, self.params.downscale * n)
-            t = self._ramp[:k] * np.float32(n / k)  # positions along the contour, in its points
-            i0 = t.astype(np.intp)
-            index = np.concatenate([i0, (i0 + 1) % n, (i0 + 2) % n, (i0 - 2) % n])
-            table = (index, np.subtract(t, i0, dtype=np.float32)[:, None])
-            if len(self._along_tables) > 1024:  # contour lengths are few; a bound all the same
-                self._along_tables.clear()
-            self._along_tables[n] = table
-        return table
-
-
-def fabric_along(samples_bgr: np.ndarray) -> np.ndarray:
-    """Which samples ``(M, S, 3)`` BGR along rays are fabric by colour (red >=
-    ``FABRIC_RED_OVER_GREEN`` x green), ``(M, S)`` bool. In a contact's shadow the fabric is dark
-    (red ~25 over green ~10 DN) and one sample in ten fails the colour by sensor noise alone: a
-    ray leaves the fabric where two samples in a row are not fabric (at the first of them), not
-    at a noisy one."""
-    fabric = samples_bgr[:, :, 2] > FABRIC_RED_OVER_GREEN * samples_bgr[:, :, 1].astype(np.float32)
-    fabric[:, :-1] |= fabric[:, 1:]
-    return fabric
-
-
-_BEFORE_AND_AT = np.array([-1, 0])
-
-
-def _iso_outline(pts: np.ndarray, unit: np.ndarray, s: np.ndarray, on_mat: np.ndarray,
-                 level: np.ndarray, offsets: np.ndarray, edge: int,
-                 beyond: np.ndarray | None = None,
-                 core: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Where the ratio samples ``s (M, S)`` along the rays ``pts + unit * offsets`` first rise
-    through each ray's ``level (M,)`` within the first ``edge`` samples, sub-pixel: points
-    ``(M, 2)`` and whether each ray found such a crossing, starting inside the shadow, with
-    both of its samples on the mat ``(M,)``.
-
-    ``beyond (M, S)`` bool, where samples lie beyond the resting mat's outline: a ray that
-    leaves the fabric there while still in the shadow meets the deflected mat's silhouette (the
-    fabric beyond a deep sole rises steeper than the ray and is hidden behind it), and the
-    shadow's edge is that silhouette, halfway between the last fabric and the first other sample.
-    Unless the ray rose on the fabric before leaving it, by more than half the way from the
-    blob's ``core (M,)`` to its level: then lit fabric was seen beyond the sole, a strip too
-    narrow (the sole's end just inside the rim, the hem dark beyond) to reach the level through
-    the blur, and the edge is the rise to it (halfway between the core and the strip's peak)."""
-    width = s.shape[1]
-    below = s[:, :edge] < level[:, None]
-    # The first sample not below the level; a crossing when the ray starts below it.
-    j = below.argmin(axis=1)
-    ok = below[:, 0] & (j > 0)
-    # Flat indices of the sample before that one and of that one, (M, 2): one gather per array.
-    idx = (np.arange(0, s.size, width) + j)[:, None] + _BEFORE_AND_AT
-    pair = s.take(idx)
-    s0, s1 = pair[:, 0], pair[:, 1]
-    mat = on_mat.take(idx)
-    ok &= np.minimum(mat[:, 0], mat[:, 1]) > 0  # both samples on the mat
-    # np.clip's layers of Python wrappers cost more than its two ufuncs.
-    frac = np.minimum(np.maximum((level - s0) / np.maximum(s1 - s0, np.float32(1e-9)), 0.0), 1.0)
-    t = offsets[j - 1] + frac
-    if beyond is not None:
-        off = on_mat[:, :edge] == 0
-        k = off.argmax(axis=1)  # the first sample off the fabric
-        rows = np.arange(s.shape[0])
-        k1 = np.maximum(k - 1, 0)
-        left = off[rows, k] & (k > 0) & below[:, 0] & below[rows, k1]
-        # (And every sample before k below the level: implied by these, as k < j means all
-        # before j are, and j == 0 with the first below means all are.)
-        left &= ((k < j) | (j == 0)) & beyond[rows, k]
-        t_left = offsets[k1] + 0.5
-        if core is not None and left.any():
-            cols = np.arange(edge)
-            before = cols < k[:, None]
-            fabric_s = np.where(before, s[:, :edge], -np.inf)
-            peak = np.maximum.reduce(fabric_s, axis=1)
-            strip = left & (peak - core > 0.5 * (level - core))
-            if strip.any():
-                half = 0.5 * (core + peak)
-                rise = (fabric_s >= half[:, None]) & (cols > 0)
-                i = rise.argmax(axis=1)
-                strip &= rise[rows, i]
-                i1 = np.maximum(i - 1, 0)
-                a, b = s[rows, i1], s[rows, i]
-                f = np.minimum(np.maximum((half - a) / np.maximum(b - a, np.float32(1e-9)), 0.0), 1.0)
-                t_left = np.where(strip, offsets[i1] + f, t_left)
-        t = np.where(left, t_left, t)
-        ok = ok | left
-    return pts + unit * t[:, None], ok
 
 
 def _shadow(outline: np.ndarray, core: float, lit: float, valid_fraction: float,

@@ -144,7 +144,7 @@ def test_a_noisy_sample_in_a_dark_shadow_does_not_end_the_fabric():
     sole's shadow (red ~25 over green ~10 DN) one sample in ten failed red >= 2x green by sensor
     noise alone and cut the ray there: ragged sole ends beyond the rim (a 96 kg jumper's feet
     read 8.7 mm RMSE there, 7.3 with this)."""
-    from estimator.shadow import fabric_along
+    from estimator.rays import fabric_along
 
     shadow, noisy, hem = (9, 11, 26), (10, 15, 27), (60, 62, 70)
     ray = np.array([[shadow, shadow, noisy, shadow, shadow, hem, hem, hem]], np.uint8)
