@@ -93,6 +93,47 @@ def fabric_along(samples_bgr):
 
 
 @njit(cache=True, nogil=True)
+def _pairwise(v, lo, n):
+    """numpy's pairwise float32 sum of ``v[lo:lo + n]`` (what its reductions use)."""
+    if n < 8:
+        res = np.float32(0.0)
+        for i in range(n):
+            res += v[lo + i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = v[lo], v[lo + 1], v[lo + 2], v[lo + 3]
+        r4, r5, r6, r7 = v[lo + 4], v[lo + 5], v[lo + 6], v[lo + 7]
+        i = 8
+        while i < n - n % 8:
+            r0 += v[lo + i]
+            r1 += v[lo + i + 1]
+            r2 += v[lo + i + 2]
+            r3 += v[lo + i + 3]
+            r4 += v[lo + i + 4]
+            r5 += v[lo + i + 5]
+            r6 += v[lo + i + 6]
+            r7 += v[lo + i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += v[lo + i]
+            i += 1
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise(v, lo, n2) + _pairwise(v, lo + n2, n - n2)
+
+
+# Compiled (or loaded from the cache) when this module is imported, not at the first frame: a
+# server pays it while starting, before it listens, and not with the GIL held mid-stream.
+# Any array layout: a frame may be a view.
+_TRACE_RAYS = (
+    "Tuple((float32[:, ::1], boolean[::1], int64[::1], int64[::1], float64[::1]))("
+    "uint8[:, :, :], float32[:, :], uint8[:, :], boolean, int32[:, :], int64[:], float32[:, :],"
+    " float64[:], float32[:], int64, float32[:], int64, float64)")
+
+
+@njit(_TRACE_RAYS, cache=True, nogil=True)
 def trace_rays(frame, env, mat, grown, points, lengths, centres, cores, origin, downscale,
                offsets, edge, contact_ratio):
     """Every blob's rays in one pass.
@@ -292,35 +333,3 @@ def trace_rays(frame, env, mat, grown, points, lengths, centres, cores, origin, 
         outline[r, 0] = pts[r, 0] + unit[r, 0] * t
         outline[r, 1] = pts[r, 1] + unit[r, 1] * t
     return outline, ok, sizes, n_lit, lits
-
-
-@njit(cache=True, nogil=True)
-def _pairwise(v, lo, n):
-    """numpy's pairwise float32 sum of ``v[lo:lo + n]`` (what its reductions use)."""
-    if n < 8:
-        res = np.float32(0.0)
-        for i in range(n):
-            res += v[lo + i]
-        return res
-    if n <= 128:
-        r0, r1, r2, r3 = v[lo], v[lo + 1], v[lo + 2], v[lo + 3]
-        r4, r5, r6, r7 = v[lo + 4], v[lo + 5], v[lo + 6], v[lo + 7]
-        i = 8
-        while i < n - n % 8:
-            r0 += v[lo + i]
-            r1 += v[lo + i + 1]
-            r2 += v[lo + i + 2]
-            r3 += v[lo + i + 3]
-            r4 += v[lo + i + 4]
-            r5 += v[lo + i + 5]
-            r6 += v[lo + i + 6]
-            r7 += v[lo + i + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += v[lo + i]
-            i += 1
-        return res
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pairwise(v, lo, n2) + _pairwise(v, lo + n2, n - n2)
