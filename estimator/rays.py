@@ -47,13 +47,13 @@ def _fma(typingctx, a, b, c):
     return sig, codegen
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _hypot(x, y):
     # C's hypotf (what np.hypot calls on float32): the double sum's root, rounded to float32.
     return np.float32(math.sqrt(np.float64(x) * np.float64(x) + np.float64(y) * np.float64(y)))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _bilinear_u8(frame, ch, xa, xb, ya, yb, wx, wy):
     # Along each row, then between the rows, with fused multiply-adds; rounded to nearest even.
     f32 = np.float32
@@ -64,12 +64,19 @@ def _bilinear_u8(frame, ch, xa, xb, ya, yb, wx, wy):
     return min(max(np.rint(_fma(wy, i1 - i0, i0)), f32(0.0)), f32(255.0))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _floor(x):
+    # math.floor without libm's floorf call (4 a sample); exact for |x| < 2**31.
+    i = int(x)
+    return i - 1 if np.float32(i) > x else i
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _clip01(v):
     return min(max(v, np.float32(0.0)), np.float32(1.0))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _fabric_ray(red, green, fabric):
     # Fabric by colour, and a ray leaves it where two samples in a row are not fabric (at the
     # first of them): in a contact's shadow (red ~25 over green ~10 DN) one sample in ten fails
@@ -80,7 +87,7 @@ def _fabric_ray(red, green, fabric):
         fabric[j] = fabric[j] or fabric[j + 1]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def fabric_along(samples_bgr):
     """Which samples ``(M, S, 3)`` uint8 BGR along rays are fabric (``(M, S)`` bool), as
     :func:`trace_rays` tells them beyond the resting rim."""
@@ -92,7 +99,7 @@ def fabric_along(samples_bgr):
     return fabric
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _pairwise(v, lo, n):
     """numpy's pairwise float32 sum of ``v[lo:lo + n]`` (what its reductions use)."""
     if n < 8:
@@ -133,7 +140,7 @@ _TRACE_RAYS = (
     " float64[:], float32[:], int64, float32[:], int64, float64)")
 
 
-@njit(_TRACE_RAYS, cache=True, nogil=True)
+@njit(_TRACE_RAYS, cache=True, nogil=True, error_model="numpy")
 def trace_rays(frame, env, mat, grown, points, lengths, centres, cores, origin, downscale,
                offsets, edge, contact_ratio):
     """Every blob's rays in one pass.
@@ -229,7 +236,7 @@ def trace_rays(frame, env, mat, grown, points, lengths, centres, cores, origin, 
             mx = pts[r, 0] + unit[r, 0] * offsets[j]
             my = pts[r, 1] + unit[r, 1] * offsets[j]
             # The frame, bilinear, its edge pixel repeated beyond it.
-            fx, fy = math.floor(mx), math.floor(my)
+            fx, fy = _floor(mx), _floor(my)
             wx, wy = mx - f32(fx), my - f32(fy)
             x0, y0 = int(fx), int(fy)
             xa, xb = min(max(x0, 0), w - 1), min(max(x0 + 1, 0), w - 1)
@@ -238,7 +245,7 @@ def trace_rays(frame, env, mat, grown, points, lengths, centres, cores, origin, 
             rx, ry = mx - origin[0], my - origin[1]
             # The envelope: float32 bilinear with fused multiply-adds.
             gx, gy = rx * inv_d, ry * inv_d
-            fx, fy = math.floor(gx), math.floor(gy)
+            fx, fy = _floor(gx), _floor(gy)
             ex, ey = gx - f32(fx), gy - f32(fy)
             x0, y0 = int(fx), int(fy)
             ea, eb = min(max(x0, 0), ew - 1), min(max(x0 + 1, 0), ew - 1)
