@@ -200,3 +200,17 @@ def test_contact_sizes_are_checked():
 def test_paper_mode_times_its_stages():
     est = Estimator(CAMERA, Correction.nominal("paper", MAT_DISTANCE, 100.0))
     assert list(est.process(render([(0, 0, 0)], noise=1.0)).stage_ns) == ["masks", "outlines", "primes", "contacts"]
+
+
+def test_a_frame_with_padded_rows_gives_the_same_contacts_as_its_copy():
+    """A camera's buffer may have padded rows (picamera2's strides), so a frame can be a view:
+    the compiled ray stage takes any layout (its signature is fixed at import, a C-only one
+    would refuse such a frame), and reads the same pixels."""
+    frame = render([(100, 50, 30), (-150, -60, 60)], noise=2.0)
+    padded = np.zeros((frame.shape[0], frame.shape[1] + 16, 3), np.uint8)
+    padded[:, : frame.shape[1]] = frame
+    view = padded[:, : frame.shape[1]]
+    assert not view.flags.c_contiguous
+    a = default_estimator().process(frame).contacts
+    b = default_estimator().process(view).contacts
+    assert len(a) == 2 and a == b
