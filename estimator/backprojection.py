@@ -76,9 +76,19 @@ class OutlineShapes:
     ends: np.ndarray | None = None  # (F, 2): extent from the centroid to the +axis and the -axis end
 
 
-def polygon_moments(points: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+def _first_where(hit: np.ndarray, seg: np.ndarray, n_sets: int) -> np.ndarray:
+    """The first index of each set (``seg (M,)`` its set per point) where ``hit (M,)``."""
+    first = np.full(n_sets, hit.size, np.int64)
+    where = np.flatnonzero(hit)
+    np.minimum.at(first, seg[where], where)
+    return first
+
+
+def polygon_moments(points: np.ndarray, starts: np.ndarray, refine_within: float = math.inf) -> OutlineShapes:
     """Area centroid, principal axis and extent along it of each closed polygon
-    ``points[starts[i]:starts[i+1]]`` (points in order along the outline), batched."""
+    ``points[starts[i]:starts[i+1]]`` (points in order along the outline), batched; the ends
+    refined between samples (:func:`end_vertex`) where they lie within ``refine_within`` of the
+    origin."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     starts = np.asarray(starts, dtype=np.int64).ravel()
     n_sets = starts.size
@@ -106,15 +116,61 @@ def polygon_moments(points: np.ndarray, starts: np.ndarray) -> OutlineShapes:
     cxy = (ixy - half_area * cx * cy) * sign
     axis = 0.5 * np.arctan2(2.0 * cxy, cxx - cyy)
     proj = x * np.cos(axis)[seg] + y * np.sin(axis)[seg]
-    length = np.maximum.reduceat(proj, starts) - np.minimum.reduceat(proj, starts)
     across = y * np.cos(axis)[seg] - x * np.sin(axis)[seg]
     width = np.maximum.reduceat(across, starts) - np.minimum.reduceat(across, starts)
+    # Each outline's farthest sample either way along the axis (the first of equals), refined
+    # between the samples (end_vertex).
+    hi_i = _first_where(proj == np.maximum.reduceat(proj, starts)[seg], seg, n_sets).tolist()
+    lo_i = _first_where(proj == np.minimum.reduceat(proj, starts)[seg], seg, n_sets).tolist()
+    radius = np.hypot(pts[:, 0], pts[:, 1]).tolist()
+    bounds = list(zip(starts.tolist(), (starts + counts).tolist()))
+    hi = np.array([_end_reach(proj[a:b], across[a:b], i - a) if radius[i] < refine_within
+                   else float(proj[i]) for (a, b), i in zip(bounds, hi_i)])
+    lo = np.array([_end_reach(proj[a:b], across[a:b], i - a, -1.0) if radius[i] < refine_within
+                   else float(proj[i]) for (a, b), i in zip(bounds, lo_i)])
+    length = hi - lo
     along = cx * np.cos(axis) + cy * np.sin(axis)
-    ends = np.stack([np.maximum.reduceat(proj, starts) - along,
-                     along - np.minimum.reduceat(proj, starts)], axis=1)
+    ends = np.stack([hi - along, along - lo], axis=1)
     centre = mean + np.stack([cx, cy], axis=1)
     ok &= np.isfinite(length) & (length > 0) & np.isfinite(centre).all(axis=1)
     return OutlineShapes(centre, length, axis, ok, width, ends)
+
+
+def end_vertex(p0: float, p1: float, p2: float, q0: float, q1: float, q2: float) -> float:
+    """How far an outline reaches along its axis at its farthest sample (``p1`` along the axis,
+    ``q1`` across it), refined between the samples: the vertex of the parabola through it and its
+    two neighbours on the outline (``p0, q0`` and ``p2, q2``). A smooth convex end is locally a
+    parabola across the axis, and the outline is sampled every few pixels: the farthest sample
+    falls short of the end by up to spacing^2 / (8 r) (r the end's radius), more for a narrow end
+    (a toe) than a broad one (the jig), and by how much depends on where the samples fall. Where
+    the three do not bracket a convex end (a flat or cut end, a corner), the sample itself; the
+    step out is bounded by the neighbours' own spread. Plain floats: two ends per contact per
+    frame, where numpy's per-call cost would be most of it."""
+    if not (q0 - q1) * (q2 - q1) < 0.0:
+        return p1
+    d01 = (p1 - p0) / (q1 - q0)
+    a = ((p2 - p1) / (q2 - q1) - d01) / (q2 - q0)
+    if not a < 0.0:
+        return p1
+    b = d01 - a * (q0 + q1)
+    qv = -b / (2.0 * a)
+    if (qv - q0) * (qv - q2) > 0.0:
+        return p1
+    step = min(p0 - a * q0 * q0 - b * q0 - b * b / (4.0 * a) - p1, p1 - min(p0, p2))
+    return p1 + step if step > 0.0 and math.isfinite(step) else p1
+
+
+def _within(points: np.ndarray, i: int, radius: float) -> bool:
+    return math.hypot(float(points[i, 0]), float(points[i, 1])) < radius
+
+
+def _end_reach(along: np.ndarray, across: np.ndarray, i: int, sign: float = 1.0) -> float:
+    """:func:`end_vertex` at sample ``i`` of the closed outline ``along``/``across`` (M,): its
+    reach along ``sign`` times the axis."""
+    m = along.shape[0]
+    j, k = (i - 1) % m, (i + 1) % m
+    return sign * end_vertex(sign * float(along[j]), sign * float(along[i]), sign * float(along[k]),
+                             float(across[j]), float(across[i]), float(across[k]))
 
 
 def _blend_length(extent: np.ndarray, fits: EllipseFits) -> np.ndarray:
@@ -124,7 +180,7 @@ def _blend_length(extent: np.ndarray, fits: EllipseFits) -> np.ndarray:
     return w * major + (1.0 - w) * extent
 
 
-def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray, refine_within: float = math.inf) -> OutlineShapes:
     """The same measures with OpenCV per outline (``cv2.moments`` of the polygon,
     ``cv2.fitEllipseDirect``): the per-frame path."""
     n = starts.size
@@ -151,8 +207,13 @@ def _shapes_one_by_one(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
         ang = 0.5 * math.atan2(2.0 * m["mu11"], m["mu20"] - m["mu02"])
         ca, sa = math.cos(ang), math.sin(ang)
         proj = q @ np.array([[ca, -sa], [sa, ca]])
-        lo_p, hi_p, _, _ = cv2.minMaxLoc(proj[:, 0])
-        lo_w, hi_w, _, _ = cv2.minMaxLoc(proj[:, 1])
+        along_p, across_p = proj[:, 0], proj[:, 1]
+        _, _, (i_lo, _), (i_hi, _) = cv2.minMaxLoc(along_p)  # a 1-D array: locations (index, 0)
+        hi_p = (_end_reach(along_p, across_p, i_hi) if _within(seg, i_hi, refine_within)
+                else float(along_p[i_hi]))
+        lo_p = (_end_reach(along_p, across_p, i_lo, -1.0) if _within(seg, i_lo, refine_within)
+                else float(along_p[i_lo]))
+        lo_w, hi_w, _, _ = cv2.minMaxLoc(across_p)
         extent = hi_p - lo_p
         width[i] = hi_w - lo_w
         major, minor = max(a, b) / scale, min(a, b) / scale
@@ -187,14 +248,15 @@ def plane_shapes(rays: np.ndarray, starts: np.ndarray, rotation: np.ndarray) -> 
     return shapes_on_plane(pts, hit, starts)
 
 
-def shapes_on_plane(pts: np.ndarray, hit: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+def shapes_on_plane(pts: np.ndarray, hit: np.ndarray, starts: np.ndarray,
+                    refine_within: float = math.inf) -> OutlineShapes:
     """:func:`plane_shapes` of outlines already on the plane: points ``pts (M, 2)``, ``hit
     (M,)`` whether each ray met it, split at ``starts``."""
     starts = np.asarray(starts, dtype=np.int64)
     bounds = starts.tolist() + [pts.shape[0]]  # plain ints: np.diff costs more than a frame's few
     if (0 < starts.size <= FEW_OUTLINES and hit.all()
             and min(b - a for a, b in zip(bounds, bounds[1:])) >= 5):
-        return _shapes_one_by_one(pts, starts)  # the usual per-frame case, kept lean
+        return _shapes_one_by_one(pts, starts, refine_within)  # the usual per-frame case, kept lean
     counts = np.diff(np.append(starts, pts.shape[0]))
     if not hit.all():
         # Rays grazing the plane carry no geometry: leave them out.
@@ -211,20 +273,21 @@ def shapes_on_plane(pts: np.ndarray, hit: np.ndarray, starts: np.ndarray) -> Out
             seg = np.repeat(np.arange(starts.size), counts)
             sub_counts = counts[usable]
             sub = plane_shapes_of_points(pts[usable[seg]], np.concatenate(
-                [[0], np.cumsum(sub_counts)[:-1]]).astype(np.int64))
+                [[0], np.cumsum(sub_counts)[:-1]]).astype(np.int64), refine_within)
             out.centre[usable], out.length[usable] = sub.centre, sub.length
             out.axis_rad[usable], out.ok[usable] = sub.axis_rad, sub.ok
             out.width[usable] = sub.width
             out.ends[usable] = sub.ends
         return out
-    return plane_shapes_of_points(pts, starts)
+    return plane_shapes_of_points(pts, starts, refine_within)
 
 
-def plane_shapes_of_points(pts: np.ndarray, starts: np.ndarray) -> OutlineShapes:
+def plane_shapes_of_points(pts: np.ndarray, starts: np.ndarray,
+                           refine_within: float = math.inf) -> OutlineShapes:
     """Measures of plane outlines ``pts (P, 2)`` split at ``starts`` (each >= 5 points)."""
     if starts.size <= FEW_OUTLINES:
-        return _shapes_one_by_one(pts, starts)
-    poly = polygon_moments(pts, starts)
+        return _shapes_one_by_one(pts, starts, refine_within)
+    poly = polygon_moments(pts, starts, refine_within)
     fits = fit_ellipses(pts, starts)
     return OutlineShapes(poly.centre, _blend_length(poly.length, fits), poly.axis_rad,
                          poly.ok & fits.ok, poly.width, poly.ends)

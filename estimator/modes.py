@@ -149,7 +149,7 @@ class DefaultMode:
         self._finder: ShadowFinder | None = None
         self._frames_since_region = 0
         self._previous: tuple[MatRegion | None, ShadowFinder | None, Blobs | None] | None = None
-        self._reach: tuple[MatRegion, float] | None = None
+        self._reach: tuple[MatRegion, float, float] | None = None
         # The camera's valid field, when it does not cover the whole frame (a narrower lens, or
         # a calibration that reached only so far): the mat region stops at its edge.
         field_mask = camera.field_mask()
@@ -229,8 +229,18 @@ class DefaultMode:
             xy = uv * self.pose.mat_distance_mm + np.array(self.pose.offset_mm)
             r = np.hypot(xy[:, 0], xy[:, 1])
             r = r[np.isfinite(r)]
-            self._reach = (region, float(r.max()) * MAT_REACH_FACTOR if r.size else math.inf)
+            rest = np.hypot(uv[:, 0], uv[:, 1])
+            rest = rest[np.isfinite(rest)]
+            self._reach = (region, float(r.max()) * MAT_REACH_FACTOR if r.size else math.inf,
+                           float(np.median(rest)) if rest.size else math.inf)
         return self._reach[1]
+
+    def _rest_rim(self) -> float:
+        """The resting mat's outline's distance from the axis on the plane z = 1 (its median;
+        inf without a region): an outline's end beyond it is the deflected mat's silhouette
+        or fabric pulled past the rim, not a smooth end of the sole (``end_vertex``)."""
+        self._mat_reach_mm()
+        return math.inf if self._reach is None else self._reach[2]
 
     def locate_detected(self, detected: Sequence[Shadow], contact_size_mm: float,
                         clock: StageClock | _NoClock = NO_CLOCK) -> tuple[np.ndarray, list[PlaneShape | None]]:
@@ -243,7 +253,8 @@ class DefaultMode:
                           borderMode=cv2.BORDER_CONSTANT, borderValue=(np.nan, np.nan))
         pts = plane.reshape(-1, 2).astype(np.float64)
         clock.lap("plane")
-        shapes = shapes_on_plane(pts, np.isfinite(pts[:, 0]), [0, *accumulate(sizes[:-1])])
+        shapes = shapes_on_plane(pts, np.isfinite(pts[:, 0]), [0, *accumulate(sizes[:-1])],
+                                 self._rest_rim())
         n = len(sizes)
         width = shapes.width if shapes.width is not None else np.full(n, np.nan)
         ends = shapes.ends if shapes.ends is not None else np.full((n, 2), np.nan)

@@ -64,3 +64,36 @@ def test_rays_that_miss_the_plane_are_left_out_and_too_few_fail():
     shapes = plane_shapes(np.concatenate([good, grazing, grazing]), np.array([0, 22]), r)
     assert shapes.ok.tolist() == [True, False]
     assert shapes.length[0] * 200.0 == pytest.approx(100.0, rel=1e-3)
+
+
+def ellipse_outline(a, b, n, phase, angle):
+    t = phase + np.linspace(0, 2 * np.pi, n, endpoint=False)
+    p = np.stack([a * np.cos(t), b * np.sin(t)], axis=1)
+    c, s = np.cos(angle), np.sin(angle)
+    return p @ np.array([[c, -s], [s, c]]).T + np.array([0.3, -0.2])
+
+
+@pytest.mark.parametrize("phase", [0.03, 0.07])
+def test_a_soles_length_is_its_ends_not_its_farthest_samples(phase):
+    """A sole's length is the extent of its outline along the axis; the outline is sampled every
+    few pixels, and where no sample falls on a narrow end the farthest ones fell short of it
+    (0.6 mm of a 250 mm sole sampled at 40 points: soles read shorter than the jig, whose length
+    is its fitted ellipse's). Both paths (per frame, batched) reach the ends."""
+    o = ellipse_outline(125.0, 45.0, 40, phase, 0.3)
+    ax = 0.3
+    farthest = o @ np.array([np.cos(ax), np.sin(ax)])
+    assert farthest.max() - farthest.min() < 249.9  # the samples miss the ends
+    one = plane_shapes_of_points(o, np.array([0]))
+    batched = plane_shapes_of_points(np.concatenate([o] * 9), np.arange(9) * 40)  # > 8: numpy's path
+    for shapes in (one, batched):
+        assert shapes.length[0] == pytest.approx(250.0, abs=0.02)
+        assert shapes.ends[0].sum() == pytest.approx(250.0, abs=0.02)
+
+
+def test_an_end_beyond_the_resting_rim_is_taken_as_sampled():
+    """Beyond the resting mat's outline an outline's end is the deflected mat's silhouette (or
+    the field's edge), not a smooth end: it is not refined between samples, the end inside is."""
+    o = ellipse_outline(125.0, 45.0, 40, 0.07, 0.0) + np.array([60.0, 0.0])  # ends at -64.7 and 185.3
+    shapes = plane_shapes_of_points(o, np.array([0]), refine_within=150.0)
+    assert shapes.centre[0][0] + shapes.ends[0][0] == pytest.approx(o[:, 0].max(), abs=1e-6)  # as sampled
+    assert shapes.centre[0][0] - shapes.ends[0][1] == pytest.approx(-64.7, abs=0.02)  # refined
