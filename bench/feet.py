@@ -20,7 +20,8 @@ contacts, for ``learned`` (the offset correction, lengths learned from the strea
 length a prior) and ``today`` (the scale correction with the typed length, or the correction's
 100 mm jig when none is typed, as `trampoline analyze` did). Then the same by the foot's true
 depth, and the estimator alone: each foot placed under its own true length (the learner left
-out), by how far the sole reaches over the resting rim's slope (where the error is).
+out), by how far the sole reaches over the resting rim's slope (where the error is), and the edge
+offset each session's soles show beside the jig's fitted one (the contact-size model's transfer).
 """
 
 from __future__ import annotations
@@ -291,6 +292,37 @@ def estimator_alone(rec: Recorded, corrections: dict) -> dict:
     return out
 
 
+def sole_edge_offset(rec: Recorded, corrections: dict) -> float:
+    """The edge offset the session's soles show (mm, a length at the mat, ``SizeModel.offset_mm``'s
+    meaning): after the first 5 landings, the median over frames of (lens-to-sole distance x plane
+    length - true length) of each foot in contact whose sole reaches less than 0.75 of the rim's
+    slope (clear of the rim's own errors); nan when there is none. The fitted correction assumes
+    the jig's: where a sole shows another, it reads that much off in length with its true length."""
+    depth = corrections["offset"].depth_model()
+    tp = rec.spec.scene.trampoline
+    rim_slope = tp.mat_radius_mm / tp.mat_distance_mm
+    truth_l = landings_from_frames(rec.truth, rec.fps)
+    start = truth_l[SKIP_LANDINGS - 1].contact_end_frame + 1 if len(truth_l) >= SKIP_LANDINGS else len(rec.truth)
+    shown = []
+    for i in range(start, len(rec.truth)):
+        for f in rec.truth[i]:
+            if not f.in_contact:
+                continue
+            length = rec.spec.lengths[f.foot]
+            best, bd = None, MATCH_MM
+            for c in rec.learned[i]:
+                if c.plane is None:
+                    continue
+                x, y, _ = depth.locate(c.plane, length)
+                d = math.hypot(x - f.x_mm, y - f.y_mm)
+                if d < bd:
+                    best, bd = c.plane, d
+            if best is None or (math.hypot(best.u, best.v) + max(best.ends)) / rim_slope >= 0.75:
+                continue
+            shown.append((depth.mat_distance_mm - f.z_mm) * best.length - length)
+    return float(np.median(shown)) if shown else float("nan")
+
+
 def rmse(v: list) -> float:
     return math.sqrt(sum(v) / len(v)) if v else float("nan")
 
@@ -410,6 +442,10 @@ def main(argv: list[str] | None = None) -> int:
                                                        allv[:, 2].mean()) + " | ".join(cells))
     else:
         print("  no foot in contact after the first 5 landings")
+    fitted = corrections["offset"].coefficients.get("size_offset_mm", 0.0)
+    print(f"  the soles' edge offset (length at the mat, where the sole reaches < 0.75 of the rim's slope; "
+          f"the jig's fit {fitted:+.2f} mm): " + ", ".join(
+              f"{rec.spec.name.split()[0]} {sole_edge_offset(rec, corrections):+.2f}" for rec in recs) + " mm")
     print(f"(total {time.perf_counter() - t0:.0f} s)")
     return 0
 
