@@ -15,7 +15,8 @@ rounded to nearest even; nearest: the coordinate rounded to nearest even; out of
 image: the edge pixel for bilinear, 0 for nearest).
 
 Compiled once per machine and cached beside this file (``cache=True``; where that is not
-writable, numba's user cache directory): see docs/estimator.md, "Compiled ray stage".
+writable, ``NUMBA_CACHE_DIR`` or numba's user cache directory; where none is, compiled at every
+start, never refused): see docs/estimator.md, "Compiled ray stage".
 """
 
 from __future__ import annotations
@@ -36,6 +37,26 @@ MAX_OUTLINE_POINTS = 96  # per blob: enough for a sub-pixel ellipse; more only c
 FABRIC_RED_OVER_GREEN = 2.0
 
 
+def compiled(*signature, **options):
+    """``njit(..., cache=True)`` where numba can write a cache, plain ``njit`` where it cannot.
+
+    numba refuses ``cache=True`` outright ("no locator available") when neither this file's
+    ``__pycache__`` nor ``NUMBA_CACHE_DIR`` nor the user's cache folder is writable: a read-only
+    install with no home, as under systemd's ProtectSystem=strict + ProtectHome=yes. Without
+    a cache the function is compiled at every start (seconds), which beats a server that
+    cannot import its estimator."""
+
+    def decorate(fn):
+        try:
+            return njit(*signature, cache=True, **options)(fn)
+        except RuntimeError as exc:
+            if "no locator available" not in str(exc):
+                raise
+            return njit(*signature, **options)(fn)
+
+    return decorate
+
+
 @intrinsic
 def _fma(typingctx, a, b, c):
     """a * b + c rounded once (float32), as OpenCV's float remap computes it."""
@@ -47,13 +68,13 @@ def _fma(typingctx, a, b, c):
     return sig, codegen
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@compiled(nogil=True, error_model="numpy", inline="always")
 def _hypot(x, y):
     # C's hypotf (what np.hypot calls on float32): the double sum's root, rounded to float32.
     return np.float32(math.sqrt(np.float64(x) * np.float64(x) + np.float64(y) * np.float64(y)))
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@compiled(nogil=True, error_model="numpy", inline="always")
 def _bilinear_u8(frame, ch, xa, xb, ya, yb, wx, wy):
     # Along each row, then between the rows, with fused multiply-adds; rounded to nearest even.
     f32 = np.float32
@@ -64,19 +85,19 @@ def _bilinear_u8(frame, ch, xa, xb, ya, yb, wx, wy):
     return min(max(np.rint(_fma(wy, i1 - i0, i0)), f32(0.0)), f32(255.0))
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@compiled(nogil=True, error_model="numpy", inline="always")
 def _floor(x):
     # math.floor without libm's floorf call (4 a sample); exact for |x| < 2**31.
     i = int(x)
     return i - 1 if np.float32(i) > x else i
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@compiled(nogil=True, error_model="numpy", inline="always")
 def _clip01(v):
     return min(max(v, np.float32(0.0)), np.float32(1.0))
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(nogil=True, error_model="numpy")
 def _fabric_ray(red, green, fabric):
     # Fabric by colour, and a ray leaves it where two samples in a row are not fabric (at the
     # first of them): in a contact's shadow (red ~25 over green ~10 DN) one sample in ten fails
@@ -87,7 +108,7 @@ def _fabric_ray(red, green, fabric):
         fabric[j] = fabric[j] or fabric[j + 1]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(nogil=True, error_model="numpy")
 def fabric_along(samples_bgr):
     """Which samples ``(M, S, 3)`` uint8 BGR along rays are fabric (``(M, S)`` bool), as
     :func:`trace_rays` tells them beyond the resting rim."""
@@ -99,7 +120,7 @@ def fabric_along(samples_bgr):
     return fabric
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(nogil=True, error_model="numpy")
 def _pairwise(v, lo, n):
     """numpy's pairwise float32 sum of ``v[lo:lo + n]`` (what its reductions use)."""
     if n < 8:
@@ -140,7 +161,7 @@ _TRACE_RAYS = (
     " float64[:], float32[:], int64, float32[:], int64, float64)")
 
 
-@njit(_TRACE_RAYS, cache=True, nogil=True, error_model="numpy")
+@compiled(_TRACE_RAYS, nogil=True, error_model="numpy")
 def trace_rays(frame, env, mat, grown, points, lengths, centres, cores, origin, downscale,
                offsets, edge, contact_ratio):
     """Every blob's rays in one pass.
