@@ -25,7 +25,8 @@ Per foot: the feet are grouped by side (left, right); a side with fewer than
 ``foot_min_side_ends`` ends uses both feet's evidence. A foot's length is frozen for each
 contact run at its start (depths already given stay as they were; a run does not jump in the
 middle) and locked once its uncertainty is below ``foot_lock_sigma_pct`` over at least
-``foot_lock_min_ends`` ends.
+``foot_lock_min_ends`` ends; a locked length goes on refining with later ends (it does not go
+back to learning).
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ class FootLengthLearner:
         self._var_prior = (self._u_prior * rel) ** 2
         self._runs: dict[int, _Run] = {}
         self._evidence: dict[str, list[_Evidence]] = {"left": [], "right": [], "any": []}
-        self._locked: dict[str, float] = {}
+        self._locked: set[str] = set()  # keys that have locked: they stay locked
         self._aspects: deque[float] = deque(maxlen=400)
         self._prev_t: float | None = None
         self._prev_empty = False
@@ -261,17 +262,20 @@ class FootLengthLearner:
         u, var, n = self._combine(ends)
         length = self._length_of(u)
         sigma = length * math.sqrt(var) / u
-        if key in self._locked:
-            return FootLength(key, self._locked[key], sigma, "locked", n, self.prior_mm,
-                              self.prior_source)
         if n == 0:
             return FootLength(key, self.prior_mm, self.prior_mm * math.sqrt(self._var_prior) / self._u_prior,
                               "prior", 0, self.prior_mm, self.prior_source, self._note())
         # A side locks on its own ends only: both feet's evidence stands in for a side with too
         # few (left and right may differ), and locked on it, a side kept the two feet's mean.
+        # Locked is a state, not a freeze: a length frozen when it locked would keep the error
+        # it had then (its sigma, up to foot_lock_sigma_pct, ~1 mm of depth) for the whole
+        # session while evidence keeps coming (the feet bench's seed 7: every foot locked
+        # 0.4-1.0 % short on its first ~10 ends, its ~60 ends ~0.1 % short). Later ends keep
+        # refining it; the robust combination keeps a few odd ones from dragging it.
         own_enough = key not in SIDES or ends is own
-        if own_enough and n >= s.foot_lock_min_ends and sigma <= length * s.foot_lock_sigma_pct / 100.0:
-            self._locked[key] = length
+        if key in self._locked or (own_enough and n >= s.foot_lock_min_ends
+                                   and sigma <= length * s.foot_lock_sigma_pct / 100.0):
+            self._locked.add(key)
             return FootLength(key, length, sigma, "locked", n, self.prior_mm, self.prior_source)
         return FootLength(key, length, sigma, "learning", n, self.prior_mm, self.prior_source)
 

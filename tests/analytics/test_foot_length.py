@@ -191,3 +191,18 @@ def test_a_side_does_not_lock_on_the_other_foots_evidence():
     est = {e.foot: e for e in learner.estimates()}
     assert abs(est["left"].length_mm / 262.0 - 1) < 0.01, est["left"]
     assert abs(est["right"].length_mm / 270.0 - 1) < 0.01, est["right"]
+
+
+def test_a_locked_length_goes_on_learning_from_later_ends():
+    # A length locks once its uncertainty is below foot_lock_sigma_pct (0.5 %), i.e. with up to
+    # that error; frozen there it kept it for the session (the feet bench's seed 7: feet locked
+    # 0.4-1.0 % short on their first ~10 ends while all their ~60 ends read within ~0.3 %).
+    learner = FootLengthLearner(DEPTH, FPS, 250.0, typed=False)
+    feed(learner, bounces(10))
+    first = {e.foot: e for e in learner.estimates()}["left"]
+    assert first.state == "locked", first
+    feed(learner, bounces(40, start_s=20.0, seed=1))
+    now = {e.foot: e for e in learner.estimates()}["left"]
+    assert now.state == "locked" and now.evidence > first.evidence
+    assert abs(now.length_mm - 270.0) < abs(first.length_mm - 270.0), (first, now)
+    assert abs(now.length_mm / 270.0 - 1) < 0.003 and now.sigma_mm < first.sigma_mm, now
