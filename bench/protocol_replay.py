@@ -3,7 +3,7 @@ rules compared on the same renders in seconds (``trampoline reproduce --camera``
 a camera on a reused workdir).
 
     .venv/bin/python bench/protocol_replay.py WORKDIR CAMERA.json [CAMERA.json ...] \\
-        [--cache DIR] [--round-length major,mean]
+        [--cache DIR] [--round-length major,mean] [--obliquity]
 
 WORKDIR is a ``trampoline reproduce --workdir`` folder (``fit/``, ``test/``, ``unseen/``); it is
 only read. The default mode's detector finds every frame's shadow outlines (pixels) once per set,
@@ -21,6 +21,11 @@ drops contacts beyond the mat's reach; the replay unprojects them and keeps all)
 fitted to its outline on the mat plane: ``major`` (today's rule: the major axis) or ``mean``
 (the mean of both axes), each run with every camera. An experiment (docs/calibration.md), not a
 setting: the estimator's rule is ``estimator.backprojection._blend_length``.
+
+``--obliquity``: also fit, beside the correction's seven coefficients, a term of the effective
+size in the obliquity, ``L_eff = L + size_offset + e * tan^2`` (tan: the contact's direction from
+the mat's normal, ``|(u, v)|`` on the plane z = 1), as the correction's own least squares does
+(same priors, the far-off frames dropped once): an experiment, not in the correction file.
 """
 
 from __future__ import annotations
@@ -68,7 +73,7 @@ def _rays(camera, cached, select: np.ndarray):
     return camera.unproject(pts), starts, cached["frame"][idx]
 
 
-def replay(camera, cached: dict, capture: dict) -> dict[str, object]:
+def replay(camera, cached: dict, capture: dict, obliquity: bool = False) -> dict[str, object]:
     """Fit on ``cached['fit']``, evaluate the other sets: ``{set: Evaluation}`` and the coefficients."""
     from estimator.backprojection import locate_contacts
     from estimator.correction import Correction, fit_default_coefficients
@@ -82,17 +87,63 @@ def replay(camera, cached: dict, capture: dict) -> dict[str, object]:
     rays, starts, frames = _rays(camera, fit, first)
     truth_of = dict(zip(capture["fit"].truth_frames.tolist(), capture["fit"].truth_xyz, strict=True))
     truth = np.array([truth_of[int(f)] for f in frames])
-    coeffs = fit_default_coefficients(rays, starts, truth, mat, size)
-    pose = Correction("default", mat, size, coeffs).mat_pose()
+    if obliquity:
+        from estimator.backprojection import plane_shapes, rotation_matrix
+
+        q = fit_oblique(rays, starts, truth, mat, size)
+        coeffs = {"mat_distance_fit_mm": q[5], "size_offset_mm": q[6], "obliquity_mm": q[7]}
+    else:
+        coeffs = fit_default_coefficients(rays, starts, truth, mat, size)
+        pose = Correction("default", mat, size, coeffs).mat_pose()
     out: dict[str, object] = {"coefficients": coeffs}
     for name in SETS[1:]:
         rays, starts, frames = _rays(camera, cached[name], np.ones(cached[name]["frame"].size, bool))
-        xyz, _ = locate_contacts(rays, starts, pose)
+        if obliquity:
+            xyz = _locate_oblique(q, plane_shapes(rays, starts, rotation_matrix(q[:3])), size)
+        else:
+            xyz, _ = locate_contacts(rays, starts, pose)
         keep = np.all(np.isfinite(xyz), axis=1) & (xyz[:, 2] < mat)
         xyz[:, 2] = np.maximum(xyz[:, 2], 0.0)
         cap = capture[name]
         out[name] = evaluate(cap.truth_frames, cap.truth_xyz, frames[keep], xyz[keep])
     return out
+
+
+def _locate_oblique(q: np.ndarray, shapes, size_mm: float) -> np.ndarray:
+    u, v = shapes.centre[:, 0], shapes.centre[:, 1]
+    h = (size_mm + q[6] + q[7] * (u * u + v * v)) / shapes.length
+    out = np.stack([u * h + q[3], v * h + q[4], q[5] - h], axis=1)
+    out[~(shapes.ok & (shapes.length > 1e-12))] = np.nan
+    return out
+
+
+def fit_oblique(rays, starts, truth, mat: float, size: float) -> np.ndarray:
+    """Rotation (3), offset (2), mat distance, size offset and the obliquity term, by the default
+    correction's least squares (fit_default_coefficients) with one coefficient more."""
+    from scipy.optimize import least_squares
+
+    from estimator.backprojection import plane_shapes, rotation_matrix
+
+    p0 = np.array([0, 0, 0, 0, 0, mat, 0, 0], float)
+    prior = np.array([0.05, 0.05, 0.05, 20.0, 20.0, 0.1 * mat, 0.1 * size, 0.1 * size])
+    counts = np.diff(np.append(starts, rays.shape[0]))
+    seg = np.repeat(np.arange(starts.size), counts)
+
+    def residuals(q, r, s, t):
+        e = (_locate_oblique(q, plane_shapes(r, s, rotation_matrix(q[:3])), size) - t).ravel()
+        return np.concatenate([np.where(np.isfinite(e), e, 1e3), (q - p0) / prior])
+
+    keep, q = np.ones(starts.size, bool), p0
+    for _ in range(2):
+        sub = np.concatenate([[0], np.cumsum(counts[keep])[:-1]]).astype(np.int64)
+        q = least_squares(residuals, q, x_scale=prior, method="trf", args=(rays[keep[seg]], sub, truth[keep])).x
+        err = np.linalg.norm(_locate_oblique(q, plane_shapes(rays, starts, rotation_matrix(q[:3])), size) - truth, axis=1)
+        err = np.where(np.isfinite(err), err, np.inf)
+        new_keep = err < max(5.0 * float(np.median(err[keep])), 10.0)
+        if new_keep.sum() < max(10, keep.sum() // 2) or np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    return q
 
 
 def line(label: str, ev) -> str:
@@ -114,6 +165,7 @@ def main() -> int:
     ap.add_argument("cameras", type=Path, nargs="+")
     ap.add_argument("--cache", type=Path)
     ap.add_argument("--round-length", default="major", help="comma-separated: major, mean")
+    ap.add_argument("--obliquity", action="store_true", help="also fit the obliquity term (docstring)")
     args = ap.parse_args()
     from estimator import backprojection
     from formats.camera_file import load_camera
@@ -144,10 +196,11 @@ def main() -> int:
         backprojection._blend_length = rules[rule]
         try:
             for path, camera in cameras:
-                res = replay(camera, cached, capture)
+                res = replay(camera, cached, capture, args.obliquity)
                 c = res["coefficients"]
+                extra = f", obliquity {c['obliquity_mm']:+.3f} mm per tan^2" if args.obliquity else ""
                 print(f"{path.name} round-length={rule}: mat distance {c['mat_distance_fit_mm']:.3f} mm, "
-                      f"size offset {c['size_offset_mm']:.3f} mm")
+                      f"size offset {c['size_offset_mm']:.3f} mm{extra}")
                 for s in SETS[1:]:
                     print("  " + line(f"{s:6s}", res[s]))
         finally:
