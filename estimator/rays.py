@@ -361,3 +361,113 @@ def trace_rays(frame, env, mat, grown, points, lengths, centres, cores, origin, 
         outline[r, 0] = pts[r, 0] + unit[r, 0] * t
         outline[r, 1] = pts[r, 1] + unit[r, 1] * t
     return outline, ok, sizes, n_lit, lits
+
+
+@compiled(nogil=True, error_model="numpy", inline="always")
+def _flood(reached, bit, passable, also, stack, top, h, w):
+    # Everything 8-connected to the points on ``stack[:top]`` through ``passable | also``: ``bit``.
+    while top > 0:
+        top -= 1
+        y, x = divmod(stack[top], w)
+        for yy in range(max(y - 1, 0), min(y + 2, h)):
+            for xx in range(max(x - 1, 0), min(x + 2, w)):
+                if (passable[yy, xx] or also[yy, xx]) and not reached[yy, xx] & bit:
+                    reached[yy, xx] |= bit
+                    stack[top] = yy * w + xx
+                    top += 1
+
+
+_FOLLOW_FABRIC = ("boolean(uint8[:, :, :], int64, int64, int64, uint8[:, :], uint8[:, :], uint8[:, :],"
+                  " uint8[:, :], int64[:], uint8[:, :], int64[:], int64[:], uint8[:, :], uint8[:, :])")
+
+
+@compiled(_FOLLOW_FABRIC, nogil=True, error_model="numpy")
+def follow_fabric(frame, x0, y0, d, small, thr, cand, beyond, band, rest, kernel_dy, kernel_dx,
+                  small_mask, outside):
+    """The shadow finder's grown mat (``ShadowFinder._follow_fabric``): on the subsampled grid
+    (``small`` the red channel, ``thr`` the contact level, ``cand`` the candidates, ``beyond``
+    the band beyond the resting outline: 1 the rim's margin, 2 farther, ``band`` its points
+    (flat indices); ``rest`` the resting mat), the fabric beyond the rim that is lit and joined
+    to the resting mat (a lit point of the far band, fabric of the margin within the dilation
+    ``kernel_dy/dx`` offsets of one), and the dark fabric joined to a candidate. Where any:
+    ``small_mask`` becomes the resting mat and them (255), ``outside`` its complement, and True.
+
+    Compiled for the same reason as :func:`trace_rays`: ~20 numpy/OpenCV calls on a grid of a
+    few thousand points (two labellings, a dilation), ~200 us a call. The same sets as labelling ``dark | cand`` and ``lit | rest`` (8-connected) and keeping the
+    components that hold a candidate, a resting point: a flood from those, without labels."""
+    h, w = small.shape
+    fabric = np.zeros((h, w), np.bool_)
+    dark = np.zeros((h, w), np.bool_)
+    lit = np.zeros((h, w), np.bool_)
+    reached = np.zeros((h, w), np.uint8)
+    stack = np.empty(h * w, np.int64)
+    ratio = np.float32(FABRIC_RED_OVER_GREEN)
+    n_lit_out = 0
+    n_dark = 0
+    for i in band:  # fabric counts only beyond the resting outline
+        y, x = divmod(i, w)
+        s = small[y, x]
+        fabric[y, x] = f = s > np.float32(frame[y0 + y * d, x0 + x * d, 1]) * ratio
+        if not f:
+            continue
+        b = beyond[y, x]
+        below = s < thr[y, x]
+        if b == 2 and not below:
+            lit[y, x] = True
+            n_lit_out += 1
+        # The rim margin's own pixels (mat mixed with the dark hem) are red and darker all along
+        # the rim, down to about half the contact level: a shadow there only if darker still
+        # (a sole lets through 0.1-0.2 of the light), else the margin, joined to a sole at the
+        # rim, grew a spur along the rim into the blob.
+        if (b == 2 and below) or (b == 1 and s < thr[y, x] // 2):
+            dark[y, x] = True
+            n_dark += 1
+    if n_dark:
+        # Dark fabric joined to a candidate: flooded from the candidates through dark | cand.
+        top = 0
+        for y in range(h):
+            for x in range(w):
+                if cand[y, x]:
+                    reached[y, x] = 1
+                    stack[top] = y * w + x
+                    top += 1
+        _flood(reached, 1, dark, cand, stack, top, h, w)
+    if n_lit_out:
+        # Margin fabric near lit fabric of the far band (a dilation: out of the grid counts for
+        # nothing), then lit points whose component in lit alone touches the resting mat (the
+        # same as the component of lit | rest holding a resting point).
+        lit_out = lit.copy()
+        for i in band:
+            y, x = divmod(i, w)
+            if lit_out[y, x]:
+                for k in range(kernel_dy.size):
+                    yy, xx = y - kernel_dy[k], x - kernel_dx[k]
+                    if 0 <= yy < h and 0 <= xx < w and beyond[yy, xx] == 1 and fabric[yy, xx]:
+                        lit[yy, xx] = True
+        top = 0
+        for i in band:
+            y, x = divmod(i, w)
+            if not lit[y, x]:
+                continue
+            touches = False
+            for yy in range(max(y - 1, 0), min(y + 2, h)):
+                for xx in range(max(x - 1, 0), min(x + 2, w)):
+                    touches = touches or rest[yy, xx] > 0
+            if touches:
+                reached[y, x] |= 2
+                stack[top] = i
+                top += 1
+        _flood(reached, 2, lit, lit, stack, top, h, w)
+    grown = False
+    for i in band:
+        y, x = divmod(i, w)
+        if (dark[y, x] and reached[y, x] & 1) or (lit[y, x] and reached[y, x] & 2):
+            if not grown:
+                grown = True
+                small_mask[:, :] = rest
+            small_mask[y, x] = 255
+    if grown:
+        for y in range(h):
+            for x in range(w):
+                outside[y, x] = 255 - small_mask[y, x]
+    return grown

@@ -34,7 +34,7 @@ import cv2
 import numpy as np
 
 from estimator.masks import bgr_to_yuv, ellipse_morphology, mask_runs, trampoline_outline
-from estimator.rays import FABRIC_RED_OVER_GREEN, trace_rays
+from estimator.rays import follow_fabric, trace_rays
 from estimator.settings import ShadowParams
 
 
@@ -193,16 +193,14 @@ class ShadowFinder:
         # The resting mat's outermost two grid steps: fabric beyond the outline shows only where
         # a deep press is, and its shadow reaches there first (the frame's check is this band).
         self._rim_small = None
-        self._rest_on = self._rest_small > 0
-        self._rest_index = np.flatnonzero(self._rest_on)
         if self._beyond_small is not None:
-            self._beyond_far = self._beyond_small == 2
-            self._beyond_margin = self._beyond_small == 1
             edge = cv2.dilate((self._beyond_small > 0).view(np.uint8), np.ones((3, 3), np.uint8), iterations=2)
             self._rim_small = np.where(edge > 0, self._rest_small, np.uint8(0))
+            self._band = np.flatnonzero(self._beyond_small).astype(np.int64)
         m = 2 * (2 * max(p.rim_margin_px, 1) // d + 1) + 1
-        self._margin_kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (m, m))
-        self._green_small = np.zeros((sh, sw), np.uint8)
+        # The rim margin's dilation, as offsets from its centre (follow_fabric).
+        kernel_dy, kernel_dx = np.nonzero(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (m, m)))
+        self._kernel_dy, self._kernel_dx = kernel_dy.astype(np.int64) - m // 2, kernel_dx.astype(np.int64) - m // 2
         self._small = np.zeros((sh, sw), np.uint8)
         self._tmp = np.zeros_like(self._small)
         self._env_small = np.zeros_like(self._small)
@@ -311,44 +309,12 @@ class ShadowFinder:
 
         Told by colour (red over green), and a shadow only where it continues one on the mat:
         the margin's own pixels (lit mat mixed with the dark hem) are red and darker too."""
-        d = self.params.downscale
-        x0, y0, x1, y1 = self.region.box
-        np.copyto(self._green_small, frame_bgr[y0:y1:d, x0:x1:d, 1])
-        fabric = self._small > self._green_small.astype(np.float32) * np.float32(FABRIC_RED_OVER_GREEN)
-        below = self._small < self._thr_small
-        lit_out = fabric & self._beyond_far & ~below
-        # The rim margin's own pixels (mat mixed with the dark hem) are red and darker all along
-        # the rim, down to about half the contact level: a shadow there only if darker still
-        # (a sole lets through 0.1-0.2 of the light), else the margin, joined to a sole at the
-        # rim, grew a spur along the rim into the blob.
-        dark = fabric & ((self._beyond_far & below)
-                         | (self._beyond_margin & (self._small < self._thr_small // 2)))
-        grow = None
-        cand = self._cand_small > 0
-        # Components joined to a seed by a table over their labels (np.isin sorts: ~10x slower).
-        if dark.any() and cand.any():
-            n, labels = cv2.connectedComponents((dark | cand).view(np.uint8), connectivity=8)
-            if n > 1:
-                seeded = np.zeros(n, bool)
-                seeded[labels[cand]] = True
-                seeded[0] = False
-                grow = dark & seeded[labels]
-        if lit_out.any():
-            near = cv2.dilate(lit_out.view(np.uint8), self._margin_kernel) > 0
-            lit = lit_out | (fabric & near & self._beyond_margin)
-            n, labels = cv2.connectedComponents((lit | self._rest_on).view(np.uint8), connectivity=8)
-            kept = np.zeros(n, bool)
-            kept[labels.take(self._rest_index)] = True
-            kept[0] = False
-            joined = lit & kept[labels]
-            grow = joined if grow is None else grow | joined
-        if grow is None or not grow.any():
-            return False
-        np.copyto(self._small_mask, self._rest_small)
-        self._small_mask[grow] = 255
-        cv2.bitwise_not(self._small_mask, dst=self._outside_small)
-        self._grown = True
-        return True
+        x0, y0 = self.region.box[:2]
+        grown = follow_fabric(frame_bgr, x0, y0, self.params.downscale, self._small, self._thr_small,
+                              self._cand_small, self._beyond_small, self._band, self._rest_small, self._kernel_dy,
+                              self._kernel_dx, self._small_mask, self._outside_small)
+        self._grown = grown
+        return grown
 
     def edges(self, frame_bgr: np.ndarray, blobs: Blobs) -> list[Shadow]:
         """The full-resolution part of :meth:`find`: the shadows of ``blobs``, largest first."""
