@@ -1,6 +1,8 @@
 """The shadow finder's full-resolution stage as one compiled function (numba): rays through each
 blob's coarse outline, the frame, lit envelope and mat sampled along them, the lit level beyond
-the edge, and the sub-pixel crossing of each ray (with the silhouette rule beyond the rim).
+the edge, and the sub-pixel crossing of each ray (with the silhouette rule beyond the rim); and
+the subsampled grid's mat grown beyond the rim where a deep press pulls fabric into view
+(:func:`follow_fabric`).
 
 Why compiled: written with numpy and OpenCV this stage was ~90 calls a frame on a few thousand
 samples, each call's overhead far above its work (a flat profile: interpreter, numpy dispatch,
@@ -399,6 +401,7 @@ def follow_fabric(frame, x0, y0, d, small, thr, cand, beyond, band, rest, kernel
     fabric = np.zeros((h, w), np.bool_)
     dark = np.zeros((h, w), np.bool_)
     lit = np.zeros((h, w), np.bool_)
+    lit_out = np.zeros((h, w), np.bool_)
     reached = np.zeros((h, w), np.uint8)
     stack = np.empty(h * w, np.int64)
     ratio = np.float32(FABRIC_RED_OVER_GREEN)
@@ -413,7 +416,7 @@ def follow_fabric(frame, x0, y0, d, small, thr, cand, beyond, band, rest, kernel
         b = beyond[y, x]
         below = s < thr[y, x]
         if b == 2 and not below:
-            lit[y, x] = True
+            lit[y, x] = lit_out[y, x] = True
             n_lit_out += 1
         # The rim margin's own pixels (mat mixed with the dark hem) are red and darker all along
         # the rim, down to about half the contact level: a shadow there only if darker still
@@ -436,7 +439,6 @@ def follow_fabric(frame, x0, y0, d, small, thr, cand, beyond, band, rest, kernel
         # Margin fabric near lit fabric of the far band (a dilation: out of the grid counts for
         # nothing), then lit points whose component in lit alone touches the resting mat (the
         # same as the component of lit | rest holding a resting point).
-        lit_out = lit.copy()
         for i in band:
             y, x = divmod(i, w)
             if lit_out[y, x]:
@@ -462,11 +464,16 @@ def follow_fabric(frame, x0, y0, d, small, thr, cand, beyond, band, rest, kernel
     for i in band:
         y, x = divmod(i, w)
         if (dark[y, x] and reached[y, x] & 1) or (lit[y, x] and reached[y, x] & 2):
-            if not grown:
-                grown = True
-                small_mask[:, :] = rest
-            small_mask[y, x] = 255
+            grown = True
+            break
     if grown:
+        for y in range(h):
+            for x in range(w):
+                small_mask[y, x] = rest[y, x]
+        for i in band:
+            y, x = divmod(i, w)
+            if (dark[y, x] and reached[y, x] & 1) or (lit[y, x] and reached[y, x] & 2):
+                small_mask[y, x] = 255
         for y in range(h):
             for x in range(w):
                 outside[y, x] = 255 - small_mask[y, x]
