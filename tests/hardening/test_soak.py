@@ -1,6 +1,8 @@
 """The soak (bench/soak.py) as a test: a real `trampoline serve` replaying simulator frames at
-90 fps to 50 WebSocket clients, one slow, for SOAK_MINUTES (2 in CI). No timing is asserted
-(the CI machine is shared); what must hold at any speed is."""
+90 fps to 50 WebSocket clients, one slow, for SOAK_MINUTES (1 in CI: ~5,400 frames to each of
+50 clients; the suite reached 25 of its 30 minutes when the compiled estimator stages added numba's
+start-up to every server a test starts; the bench's own default and README's figure stay at 2).
+No timing is asserted (the CI machine is shared); what must hold at any speed is."""
 
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ from tests.hardening.conftest import REPO
 @pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_soak_no_growth_no_drops_for_well_behaved_clients(tmp_path):
-    minutes = os.environ.get("SOAK_MINUTES", "2")
+    minutes = os.environ.get("SOAK_MINUTES", "1")
     out = tmp_path / "soak.json"
     run = subprocess.run([sys.executable, str(REPO / "bench" / "soak.py"), "--minutes", minutes, "--json", str(out)],
                          cwd=REPO, capture_output=True, text=True, timeout=60 * float(minutes) + 300)
